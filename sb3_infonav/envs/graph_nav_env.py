@@ -1,0 +1,393 @@
+"""GraphNavEnv: target-driven visual navigation on pre-rendered scene graphs (paper Sec. III-A).
+
+The agent sees four views around it and an image of the target, acts in the paper's seven
+actions, and is rewarded by Eq. 1. Every step also returns the oracle labels of the state it
+acted in (``oracle_action``, ``oracle_next_view``) so that the regularized objective can be
+trained from the ``info`` dicts. A step is index arithmetic on memory-mapped arrays.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sb3_infonav.envs.oracle import GoalField, SceneOracle
+from sb3_infonav.scenes.scene_graph import ACTIONS, NUM_TRANSITIONS, STOP, SceneGraph
+
+NO_ACTION = len(ACTIONS)  # prev_action at the first step of an episode
+MAX_STEPS = 100
+
+
+@dataclass(frozen=True)
+class NavTask:
+    """One navigation task: start state, goal object and the target view whose image is shown.
+
+    :param scene: scene name
+    :param start: start state id
+    :param goal_object: goal object instance id
+    :param goal_class: goal object class
+    :param target_view: state id of the target image
+    """
+
+    scene: str
+    start: int
+    goal_object: int
+    goal_class: str
+    target_view: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> NavTask:
+        missing = [k for k in ("scene", "start", "goal_object", "target_view") if k not in d]
+        if missing:
+            raise ValueError(f"a task needs keys scene, start, goal_object, target_view; missing {missing} in {dict(d)}")
+        return cls(str(d["scene"]), int(d["start"]), int(d["goal_object"]), str(d.get("goal_class", "")), int(d["target_view"]))
+
+
+def load_tasks(tasks: str | os.PathLike[str] | Sequence[Mapping[str, Any] | NavTask]) -> list[NavTask]:
+    """A task list from a JSON file (a list of task dicts, or ``{"tasks": [...]}``) or from a sequence."""
+    if isinstance(tasks, (str, os.PathLike)):
+        path = Path(tasks)
+        if not path.is_file():
+            raise FileNotFoundError(f"task list {path} does not exist")
+        data = json.loads(path.read_text())
+        tasks = data["tasks"] if isinstance(data, dict) else data
+    return [t if isinstance(t, NavTask) else NavTask.from_dict(t) for t in tasks]
+
+
+def save_tasks(tasks: Sequence[NavTask], path: str | os.PathLike[str], **meta: Any) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({**meta, "tasks": [t.to_dict() for t in tasks]}, indent=1))
+    return path
+
+
+class _SceneRuntime:
+    """What a step needs from one scene, as Python lists (indexing a list by int beats a numpy scalar lookup)."""
+
+    def __init__(self, scene: SceneGraph, modality: str, resolution: int | None) -> None:
+        self.scene = scene
+        self.oracle = SceneOracle(scene)
+        self.transitions = np.asarray(scene.transitions).tolist()
+        self.views = np.asarray(scene.views).tolist()
+        self.location = np.asarray(scene.location).tolist()
+        if modality not in scene.images:
+            raise ValueError(f"scene {scene.name!r} has no {modality!r} images; it has {sorted(scene.images)}")
+        images = scene.images[modality]
+        if resolution is not None and images.shape[1:3] != (resolution, resolution):
+            import cv2
+
+            # one resize at load time, never per step
+            resized = np.stack([cv2.resize(im, (resolution, resolution), interpolation=cv2.INTER_AREA) for im in images])
+            images = resized.reshape(len(images), resolution, resolution, -1)
+        self.images = images
+        self.positions = np.asarray(scene.positions, dtype=np.float64)
+        # goal class -> (object id, target view) pairs; the candidate targets of a task
+        self.targets: dict[str, list[tuple[int, int]]] = {}
+        for obj in scene.objects:
+            for tv in scene.target_views(obj.id).tolist():
+                self.targets.setdefault(obj.name, []).append((obj.id, tv))
+
+
+class GraphNavEnv(gym.Env):
+    """Target-driven navigation on scene graphs (the task of Wu et al. 2021, Sec. III-A).
+
+    :param scenes: the scene graphs (or cache directories) to navigate; filtered by ``split`` when their meta has one
+    :param split: keep only scenes whose ``meta["split"]`` equals it (``None`` keeps all)
+    :param goal_classes: allowed goal classes: a list, or ``{category: {"known": [...], "novel": [...]}}``
+        read with ``targets``; ``None`` allows every object class
+    :param targets: ``"known"``, ``"novel"`` or ``"all"``: which classes of ``goal_classes`` are goals
+    :param tasks: a task list (file or sequence) to replay in order instead of sampling (evaluation mode)
+    :param resolution: image side; images of another size are resized once at construction
+    :param modality: ``"rgb"``, ``"depth"`` or ``"semantic"``
+    :param target_mode: ``"image"`` (the paper) or ``"label"`` (a one-hot goal class, as TD-Semantic)
+    :param max_steps: the episode is truncated after this many actions (100 in the paper)
+    :param success_distance: metres from the target view; the scene's own threshold when None
+    :param reward_first_step: reward of the first action (Eq. 1, t = 0)
+    :param reward_success: reward of a successful stop
+    :param reward_collision: reward of a move into an obstacle (the agent stays)
+    :param reward_step: constant added to the geodesic progress in the remaining case
+    :param reward_wrong_stop: reward of a stop outside the goal set; None follows Eq. 1 (the last case)
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        scenes: Sequence[SceneGraph | str | os.PathLike[str]],
+        split: str | None = None,
+        goal_classes: Sequence[str] | Mapping[str, Mapping[str, Sequence[str]]] | None = None,
+        targets: str = "known",
+        tasks: str | os.PathLike[str] | Sequence[Mapping[str, Any] | NavTask] | None = None,
+        resolution: int | None = None,
+        modality: str = "rgb",
+        target_mode: str = "image",
+        max_steps: int = MAX_STEPS,
+        success_distance: float | None = None,
+        reward_first_step: float = -0.01,
+        reward_success: float = 10.0,
+        reward_collision: float = -0.2,
+        reward_step: float = -0.01,
+        reward_wrong_stop: float | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__()
+        if targets not in ("known", "novel", "all"):
+            raise ValueError(f"targets must be 'known', 'novel' or 'all', got {targets!r}")
+        if target_mode not in ("image", "label"):
+            raise ValueError(f"target_mode must be 'image' or 'label', got {target_mode!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        loaded = [s if isinstance(s, SceneGraph) else SceneGraph.load(s) for s in scenes]
+        chosen = [s for s in loaded if split is None or s.split in (None, split)]
+        if not chosen:
+            raise ValueError(f"no scene of split {split!r} among {[s.name for s in loaded]}")
+        self.split, self.targets, self.modality, self.target_mode = split, targets, modality, target_mode
+        self.max_steps, self.success_distance = int(max_steps), success_distance
+        self.reward_first_step, self.reward_success = float(reward_first_step), float(reward_success)
+        self.reward_collision, self.reward_step = float(reward_collision), float(reward_step)
+        self.reward_wrong_stop = reward_wrong_stop
+        self.render_mode = render_mode
+        self._runtimes = {s.name: _SceneRuntime(s, modality, resolution) for s in chosen}
+        self.scene_names = list(self._runtimes)
+
+        # the goal classes of each scene, per split/targets, in a fixed order (the label vocabulary)
+        self._scene_classes = {
+            name: [c for c in self._allowed_classes(goal_classes, rt.scene.category) if c in rt.targets]
+            for name, rt in self._runtimes.items()
+        }
+        self.goal_class_names = sorted({c for cs in self._scene_classes.values() for c in cs})
+        self.task_list = load_tasks(tasks) if tasks is not None else None
+        if self.task_list is None:
+            self._sampled_scenes = [n for n, cs in self._scene_classes.items() if cs]
+            if not self._sampled_scenes:
+                raise ValueError(
+                    f"no scene of split {split!r} has a target view of an allowed goal class ({targets} targets); "
+                    f"scenes: {self.scene_names}"
+                )
+        else:
+            for t in self.task_list:
+                if t.scene not in self._runtimes:
+                    raise ValueError(f"task {t} names scene {t.scene!r}, which this env does not have ({self.scene_names})")
+        self._task_index = 0
+
+        img = next(iter(self._runtimes.values())).images
+        shape = tuple(img.shape[1:])
+        for rt in self._runtimes.values():
+            if tuple(rt.images.shape[1:]) != shape:
+                raise ValueError(
+                    f"scene {rt.scene.name!r} has images of shape {rt.images.shape[1:]}, expected {shape}; pass resolution="
+                )
+        image_space = spaces.Box(0, 255, shape, np.uint8)
+        target_space = (
+            image_space
+            if target_mode == "image"
+            else spaces.Box(0.0, 1.0, (max(1, len(self.goal_class_names)),), np.float32)
+        )
+        self.observation_space = spaces.Dict(
+            {
+                "view_0": image_space,
+                "view_1": image_space,
+                "view_2": image_space,
+                "view_3": image_space,
+                "target": target_space,
+                "prev_action": spaces.Discrete(NO_ACTION + 1),
+            }
+        )
+        self.action_space = spaces.Discrete(len(ACTIONS))
+        self._rt: _SceneRuntime | None = None
+        self.task: NavTask | None = None
+
+    # ------------------------------------------------------------------ helpers
+    def _allowed_classes(self, goal_classes: Any, category: str) -> list[str]:
+        if goal_classes is None:
+            return sorted({c for rt in self._runtimes.values() for c in rt.targets})
+        if isinstance(goal_classes, Mapping):
+            entry = goal_classes.get(category)
+            if entry is None:
+                return []
+            keys = ("known", "novel") if self.targets == "all" else (self.targets,)
+            return sorted({c for k in keys for c in entry.get(k, [])})
+        return sorted(goal_classes)
+
+    @property
+    def scene(self) -> SceneGraph:
+        if self._rt is None:
+            raise RuntimeError("call reset() first")
+        return self._rt.scene
+
+    @property
+    def field(self) -> GoalField:
+        """The goal field of the current task."""
+        return self._field
+
+    def oracle_action(self) -> int:
+        """The shortest-path action from the current state (the label the next ``step`` will report)."""
+        return int(self._oracle[self._state])
+
+    def scene_graph(self, name: str) -> SceneGraph:
+        return self._runtimes[name].scene
+
+    def _obs(self) -> dict[str, Any]:
+        v = self._rt.views[self._state]  # type: ignore[union-attr]
+        img = self._images
+        return {
+            "view_0": img[v[0]],
+            "view_1": img[v[1]],
+            "view_2": img[v[2]],
+            "view_3": img[v[3]],
+            "target": self._target,
+            "prev_action": self._prev_action,
+        }
+
+    def _sample_task(self, scene: str | None = None, goal_class: str | None = None) -> NavTask:
+        rng = self.np_random
+        name = scene if scene is not None else self._sampled_scenes[rng.integers(len(self._sampled_scenes))]
+        if name not in self._runtimes:
+            raise ValueError(f"unknown scene {name!r}; this env has {self.scene_names}")
+        rt = self._runtimes[name]
+        classes = self._scene_classes[name]
+        if goal_class is None:
+            if not classes:
+                raise ValueError(f"scene {name!r} has no target view of an allowed goal class")
+            goal_class = classes[rng.integers(len(classes))]
+        candidates = rt.targets.get(goal_class, [])
+        if not candidates:
+            raise ValueError(
+                f"scene {name!r} has no target view of class {goal_class!r} (its goal classes: {sorted(rt.targets)})"
+            )
+        # a target view from which no start can reach the goal set is skipped; try the others in random order
+        for i in rng.permutation(len(candidates)).tolist():
+            obj, tv = candidates[i]
+            f = rt.oracle.field(obj, tv, self.success_distance)
+            if len(f.starts):
+                start = int(f.starts[rng.integers(len(f.starts))])
+                return NavTask(name, start, obj, goal_class, tv)
+        raise ValueError(f"scene {name!r}: no target view of class {goal_class!r} is reachable from any start state")
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Start an episode.
+
+        :param options: ``{"task": NavTask | dict}`` to run a given task; ``{"scene": name, "goal_class": cls}``
+            to sample within a scene or class; ``{"task_index": i}`` to jump in the task list
+        """
+        super().reset(seed=seed)
+        options = options or {}
+        if "task" in options:
+            t = options["task"]
+            task = t if isinstance(t, NavTask) else NavTask.from_dict(t)
+        elif self.task_list is not None:
+            if "task_index" in options:
+                self._task_index = int(options["task_index"])
+            task = self.task_list[self._task_index % len(self.task_list)]
+            self._task_index += 1
+        else:
+            task = self._sample_task(options.get("scene"), options.get("goal_class"))
+        rt = self._runtimes.get(task.scene)
+        if rt is None:
+            raise ValueError(f"task names scene {task.scene!r}, which this env does not have ({self.scene_names})")
+        self._rt, self.task = rt, task
+        self._field = rt.oracle.field(task.goal_object, task.target_view, self.success_distance)
+        if not (0 <= task.start < rt.scene.num_states) or self._field.action_distance[task.start] < 0:
+            raise ValueError(f"task {task}: the goal set is not reachable from start state {task.start}")
+        # Python containers for the hot path
+        self._oracle = self._field.oracle_action.tolist()
+        self._goal = self._field.goal.tolist()
+        self._geodesic = self._field.geodesic.tolist()
+        self._images = rt.images
+        if self.target_mode == "image":
+            self._target = rt.images[task.target_view]
+        else:
+            self._target = np.zeros(self.observation_space["target"].shape, np.float32)
+            if task.goal_class in self.goal_class_names:
+                self._target[self.goal_class_names.index(task.goal_class)] = 1.0
+        self._state = task.start
+        self._prev_action = NO_ACTION
+        self._t = 0
+        self._collisions = 0
+        self._shortest = int(self._field.action_distance[task.start]) + 1  # counted in actions, stop included
+        self._geo = self._geodesic[rt.location[task.start]]
+        info = {
+            "task": task.to_dict(),
+            "scene_category": rt.scene.category,
+            "shortest_path_length": self._shortest,
+            "geodesic_distance": self._geo,
+            "euclidean_distance": self._euclidean_to_goal(task.start),
+        }
+        return self._obs(), info
+
+    def _euclidean_to_goal(self, state: int) -> float:
+        rt = self._rt
+        goal_locs = np.asarray(rt.scene.location)[self._field.goal]  # type: ignore[union-attr]
+        d = np.linalg.norm(rt.positions[goal_locs] - rt.positions[rt.location[state]], axis=1)  # type: ignore[union-attr]
+        return float(d.min())
+
+    def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        if self._rt is None:
+            raise RuntimeError("call reset() before step()")
+        a = int(action)
+        if a != action or not 0 <= a < NUM_TRANSITIONS + 1:
+            raise ValueError(f"action must be an integer in 0..6 ({', '.join(ACTIONS)}), got {action!r}")
+        rt, s = self._rt, self._state
+        label = self._oracle[s]
+        # oracle labels belong to s_t, the state the action is taken in
+        next_gt = rt.transitions[s][label] if 0 <= label < STOP else s
+        info: dict[str, Any] = {"oracle_action": label, "oracle_next_view": self._images[next_gt]}
+        collided = success = terminated = False
+        if a == STOP:
+            terminated = True
+            success = self._goal[s]
+        else:
+            nxt = rt.transitions[s][a]
+            if nxt < 0:
+                collided = True
+                self._collisions += 1
+            else:
+                self._state = nxt
+        geo = self._geodesic[rt.location[self._state]]
+        # Eq. 1, its cases in its order
+        if self._t == 0:
+            reward = self.reward_first_step
+        elif success:
+            reward = self.reward_success
+        elif collided:
+            reward = self.reward_collision
+        elif a == STOP and self.reward_wrong_stop is not None:
+            reward = float(self.reward_wrong_stop)
+        else:
+            reward = self._geo - geo + self.reward_step if geo != np.inf else self.reward_step
+        self._geo = geo
+        self._t += 1
+        self._prev_action = a
+        truncated = not terminated and self._t >= self.max_steps
+        info["geodesic_distance"] = geo
+        info["collided"] = collided
+        if terminated or truncated:
+            info["is_success"] = success
+            info["path_length"] = self._t
+            info["shortest_path_length"] = self._shortest
+            info["spl"] = self._shortest / max(self._t, self._shortest) if success else 0.0
+            info["collisions"] = self._collisions
+            info["scene_category"] = rt.scene.category
+        return self._obs(), reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """The four views side by side, then the target image (rgb_array)."""
+        if self.render_mode != "rgb_array" or self._rt is None:
+            return None
+        obs = self._obs()
+        tiles = [obs[f"view_{k}"] for k in range(4)]
+        tiles.append(self._rt.images[self.task.target_view])  # type: ignore[union-attr]
+        out = np.concatenate(tiles, axis=1)
+        return out if out.shape[-1] == 3 else np.repeat(out[..., :1], 3, axis=-1)

@@ -1,0 +1,123 @@
+"""Shortest paths to a goal set: the oracle labels and the geodesic distance of the reward.
+
+For one (scene, goal set) pair, :class:`GoalField` holds, for every state, the number of actions
+to the goal set, the first action of a shortest path (the paper's ``a_gt``) and, for every
+location, the geodesic distance in metres (``Geo`` of Eq. 1). It is computed once and cached by
+:class:`SceneOracle`, so a reset is a dictionary lookup and a step is O(1).
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from sb3_infonav.scenes.scene_graph import MOVE_ACTIONS, STOP, SceneGraph
+
+#: ``oracle_action`` of a state from which the goal set cannot be reached (one-way edges, e.g. AVD).
+UNREACHABLE = -1
+
+
+@dataclass(frozen=True)
+class GoalField:
+    """Distance fields of one goal set.
+
+    :param goal: bool (S,): stopping in this state succeeds
+    :param action_distance: int32 (S,): actions (moves and rotations, stop excluded) to the goal set; -1 if unreachable
+    :param oracle_action: int8 (S,): first action of a shortest path, 6 (stop) inside the goal set, -1 if unreachable
+    :param geodesic: float32 (L,): geodesic distance in metres from each location to the nearest goal location
+    :param starts: int32: states outside the goal set from which it is reachable (valid task starts)
+    """
+
+    goal: np.ndarray
+    action_distance: np.ndarray
+    oracle_action: np.ndarray
+    geodesic: np.ndarray
+    starts: np.ndarray
+
+
+class SceneOracle:
+    """Shortest-path oracle of one scene, with a cache of goal fields.
+
+    :param scene: the scene graph
+    :param cache_size: goal fields kept (least recently used are dropped)
+    """
+
+    def __init__(self, scene: SceneGraph, cache_size: int = 4096) -> None:
+        self.scene = scene
+        self.cache_size = cache_size
+        self._fields: OrderedDict[tuple[int, int, float | None], GoalField] = OrderedDict()
+        t = np.asarray(scene.transitions)
+        n = len(t)
+        src, act = np.nonzero(t >= 0)
+        dst = t[src, act]
+        # reversed state graph: the distance *to* the goal set is a search *from* it over reversed edges
+        # (duplicate edges only add weight, which an unweighted search ignores)
+        self._reverse = csr_matrix((np.ones(len(src)), (dst, src)), shape=(n, n))
+        # location graph for Geo: locations joined by a move, weighted by their Euclidean distance
+        moves = np.isin(act, MOVE_ACTIONS)
+        loc = np.asarray(scene.location)
+        a, b = loc[src[moves]], loc[dst[moves]]
+        pos = np.asarray(scene.positions, dtype=np.float64)
+        w = np.linalg.norm(pos[a] - pos[b], axis=1)
+        m = scene.num_locations
+        # one edge per location pair (csr_matrix would sum the duplicates of the four headings)
+        pair, first = np.unique(a.astype(np.int64) * m + b, return_index=True)
+        keep = (pair // m) != (pair % m)
+        self._locations = csr_matrix((w[first][keep], (pair[keep] // m, pair[keep] % m)), shape=(m, m))
+        self._transitions = t
+
+    def goal_set(self, object_id: int, target_view: int, success_distance: float | None = None) -> np.ndarray:
+        """States where stopping succeeds: ``object_id`` in the front view, within the distance of the target view.
+
+        :param success_distance: metres; the scene's own threshold when None
+        """
+        scene = self.scene
+        d = scene.success_distance if success_distance is None else success_distance
+        states = scene.target_views(object_id)
+        pos = np.asarray(scene.positions)
+        loc = np.asarray(scene.location)
+        near = np.linalg.norm(pos[loc[states]] - pos[loc[target_view]], axis=1) <= d + 1e-6
+        goal = np.zeros(scene.num_states, dtype=bool)
+        goal[states[near]] = True
+        return goal
+
+    def field(self, object_id: int, target_view: int, success_distance: float | None = None) -> GoalField:
+        """The cached goal field of the task (object, target view)."""
+        # the goal set depends on the target view only through its location
+        key = (int(object_id), int(self.scene.location[target_view]), success_distance)
+        f = self._fields.get(key)
+        if f is not None:
+            self._fields.move_to_end(key)
+            return f
+        f = self.compute_field(self.goal_set(object_id, target_view, success_distance))
+        self._fields[key] = f
+        if len(self._fields) > self.cache_size:
+            self._fields.popitem(last=False)
+        return f
+
+    def compute_field(self, goal: np.ndarray) -> GoalField:
+        """Distance fields of an arbitrary goal set (bool (S,))."""
+        goal_states = np.flatnonzero(goal)
+        if len(goal_states) == 0:
+            raise ValueError(f"scene {self.scene.name!r}: the goal set is empty")
+        dist = dijkstra(self._reverse, directed=True, indices=goal_states, unweighted=True, min_only=True)
+        reachable = np.isfinite(dist)
+        action_distance = np.where(reachable, dist, -1).astype(np.int32)
+        # first action, in the paper's order, whose successor is one action closer (ties -> lowest id)
+        t = self._transitions
+        succ = np.where(t >= 0, action_distance[np.maximum(t, 0)], -2)
+        on_path = (succ == (action_distance - 1)[:, None]) & (t >= 0)
+        oracle = np.argmax(on_path, axis=1).astype(np.int8)
+        oracle[goal] = STOP
+        oracle[~reachable] = UNREACHABLE
+        goal_locations = np.unique(np.asarray(self.scene.location)[goal_states])
+        geodesic = dijkstra(self._locations, directed=False, indices=goal_locations, min_only=True).astype(np.float32)
+        starts = np.flatnonzero(reachable & ~goal).astype(np.int32)
+        for arr in (goal, action_distance, oracle, geodesic, starts):
+            arr.flags.writeable = False
+        return GoalField(goal, action_distance, oracle, geodesic, starts)
+

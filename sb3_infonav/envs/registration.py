@@ -1,0 +1,84 @@
+"""Environment ids and their factories, registered with Gymnasium on ``import sb3_infonav``."""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from sb3_infonav._data import data_root, env_definition
+from sb3_infonav.envs.graph_nav_env import GraphNavEnv
+from sb3_infonav.scenes.scene_graph import SceneGraph
+from sb3_infonav.scenes.testing import make_test_scene
+
+TEST_GOAL_CLASSES = {"kitchen": {"known": ["Fridge"], "novel": ["Television"]}}
+
+
+def make_test_env(resolution: int = 64, targets: str = "all", **kwargs: Any) -> GraphNavEnv:
+    """The hand-made test scene (three rooms, two goal objects); for tests and smoke runs."""
+    kwargs.setdefault("goal_classes", TEST_GOAL_CLASSES)
+    kwargs.pop("split", None)  # one scene serves every split
+    return GraphNavEnv([make_test_scene(resolution)], targets=targets, **kwargs)
+
+
+def split_of(definition: dict[str, Any], scene: str) -> str | None:
+    """A scene's split by the dataset definition: listed names, or AI2-THOR FloorPlan number ranges."""
+    for split, members in definition.get("splits", {}).items():
+        if isinstance(members, list) and len(members) == 2 and all(isinstance(m, int) for m in members):
+            m = re.search(r"(\d+)$", scene)
+            if m and members[0] <= int(m.group(1)) % 100 <= members[1]:
+                return split
+        elif scene in members:
+            return split
+    return None
+
+
+def load_scenes(dataset: str, data_dir: str | os.PathLike[str] | None = None) -> list[SceneGraph]:
+    """Open every scene cache of a converted dataset directory (``data_dir`` or ``$SB3_INFONAV_DATA/<dataset>``)."""
+    root = Path(data_dir) if data_dir is not None else data_root() / dataset
+    if not root.is_dir():
+        raise FileNotFoundError(
+            f"dataset directory {root} does not exist: convert the {dataset} dataset there "
+            f"(`sb3-infonav convert {dataset} ...`) or pass data_dir= / set SB3_INFONAV_DATA"
+        )
+    dirs = sorted(p for p in root.iterdir() if (p / "meta.json").is_file())
+    if not dirs:
+        raise FileNotFoundError(f"{root} holds no scene cache (no */meta.json)")
+    definition = env_definition(dataset)
+    scenes = []
+    for d in dirs:
+        scene = SceneGraph.load(d)
+        if scene.meta.get("split") is None:
+            scene.meta["split"] = split_of(definition, scene.name)
+        scenes.append(scene)
+    return scenes
+
+
+def make_dataset_env(dataset: str, data_dir: str | os.PathLike[str] | None = None, split: str = "train", **kwargs: Any) -> GraphNavEnv:
+    """A GraphNavEnv over a converted dataset, with its splits and goal classes from ``envs/<dataset>.json``."""
+    definition = env_definition(dataset)
+    kwargs.setdefault("goal_classes", definition["goal_classes"])
+    return GraphNavEnv(load_scenes(dataset, data_dir), split=split, **kwargs)
+
+
+def make_synthhouse_env(**kwargs: Any) -> GraphNavEnv:
+    """The embedded default dataset. Until the SynthHouse generator lands it is the test scene."""
+    return make_test_env(**kwargs)
+
+
+ENV_IDS = {
+    "InfoNav/SynthHouse-v0": ("sb3_infonav.envs.registration:make_synthhouse_env", {}),
+    "InfoNav/AVD-v0": ("sb3_infonav.envs.registration:make_dataset_env", {"dataset": "avd"}),
+    "InfoNav/THOR-v0": ("sb3_infonav.envs.registration:make_dataset_env", {"dataset": "thor"}),
+    "InfoNav/TestHouse-v0": ("sb3_infonav.envs.registration:make_test_env", {}),
+}
+
+
+def register_envs() -> None:
+    for env_id, (entry_point, kwargs) in ENV_IDS.items():
+        if env_id not in gym.registry:
+            # no TimeLimit wrapper: the env truncates at max_steps itself (paper: 100)
+            gym.register(env_id, entry_point=entry_point, kwargs=kwargs, disable_env_checker=True)
