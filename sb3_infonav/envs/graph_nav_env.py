@@ -20,7 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_infonav.envs.oracle import GoalField, SceneOracle
-from sb3_infonav.scenes.scene_graph import ACTIONS, NUM_TRANSITIONS, STOP, SceneGraph
+from sb3_infonav.scenes.scene_graph import ACTIONS, STOP, SceneGraph
 
 NO_ACTION = len(ACTIONS)  # prev_action at the first step of an episode
 MAX_STEPS = 100
@@ -51,7 +51,9 @@ class NavTask:
         missing = [k for k in ("scene", "start", "goal_object", "target_view") if k not in d]
         if missing:
             raise ValueError(f"a task needs keys scene, start, goal_object, target_view; missing {missing} in {dict(d)}")
-        return cls(str(d["scene"]), int(d["start"]), int(d["goal_object"]), str(d.get("goal_class", "")), int(d["target_view"]))
+        return cls(
+            str(d["scene"]), int(d["start"]), int(d["goal_object"]), str(d.get("goal_class", "")), int(d["target_view"])
+        )
 
 
 def load_tasks(tasks: str | os.PathLike[str] | Sequence[Mapping[str, Any] | NavTask]) -> list[NavTask]:
@@ -190,9 +192,7 @@ class GraphNavEnv(gym.Env):
                 )
         image_space = spaces.Box(0, 255, shape, np.uint8)
         target_space = (
-            image_space
-            if target_mode == "image"
-            else spaces.Box(0.0, 1.0, (max(1, len(self.goal_class_names)),), np.float32)
+            image_space if target_mode == "image" else spaces.Box(0.0, 1.0, (max(1, len(self.goal_class_names)),), np.float32)
         )
         self.observation_space = spaces.Dict(
             {
@@ -238,17 +238,26 @@ class GraphNavEnv(gym.Env):
     def scene_graph(self, name: str) -> SceneGraph:
         return self._runtimes[name].scene
 
-    def _obs(self) -> dict[str, Any]:
+    def _obs(self, extra_view: int | None = None) -> dict[str, Any]:
+        """The observation of the current state; with ``extra_view``, that state's image is stored under ``"_extra"``.
+
+        All images come from one gather, so the returned arrays are new on every call (Gymnasium
+        requires it; a view into the shared read-only cache would alias across calls).
+        """
         v = self._rt.views[self._state]  # type: ignore[union-attr]
-        img = self._images
-        return {
-            "view_0": img[v[0]],
-            "view_1": img[v[1]],
-            "view_2": img[v[2]],
-            "view_3": img[v[3]],
-            "target": self._target,
+        idx = [v[0], v[1], v[2], v[3], self._target_view] if extra_view is None else [*v, self._target_view, extra_view]
+        frames = self._images[idx]
+        obs = {
+            "view_0": frames[0],
+            "view_1": frames[1],
+            "view_2": frames[2],
+            "view_3": frames[3],
+            "target": frames[4] if self._target is None else self._target.copy(),
             "prev_action": self._prev_action,
         }
+        if extra_view is not None:
+            obs["_extra"] = frames[5]
+        return obs
 
     def _sample_task(self, scene: str | None = None, goal_class: str | None = None) -> NavTask:
         rng = self.np_random
@@ -276,7 +285,9 @@ class GraphNavEnv(gym.Env):
         raise ValueError(f"scene {name!r}: no target view of class {goal_class!r} is reachable from any start state")
 
     # ------------------------------------------------------------------ gym API
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
         """Start an episode.
 
         :param options: ``{"task": NavTask | dict}`` to run a given task; ``{"scene": name, "goal_class": cls}``
@@ -302,13 +313,11 @@ class GraphNavEnv(gym.Env):
         if not (0 <= task.start < rt.scene.num_states) or self._field.action_distance[task.start] < 0:
             raise ValueError(f"task {task}: the goal set is not reachable from start state {task.start}")
         # Python containers for the hot path
-        self._oracle = self._field.oracle_action.tolist()
-        self._goal = self._field.goal.tolist()
-        self._geodesic = self._field.geodesic.tolist()
+        self._oracle, self._goal, self._geodesic = self._field.lists
         self._images = rt.images
-        if self.target_mode == "image":
-            self._target = rt.images[task.target_view]
-        else:
+        self._target_view = task.target_view
+        self._target = None  # image mode: the target image comes with the views
+        if self.target_mode == "label":
             self._target = np.zeros(self.observation_space["target"].shape, np.float32)
             if task.goal_class in self.goal_class_names:
                 self._target[self.goal_class_names.index(task.goal_class)] = 1.0
@@ -336,14 +345,17 @@ class GraphNavEnv(gym.Env):
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         if self._rt is None:
             raise RuntimeError("call reset() before step()")
-        a = int(action)
-        if a != action or not 0 <= a < NUM_TRANSITIONS + 1:
+        try:
+            a = int(action)
+            valid = a == action and 0 <= a <= STOP
+        except (TypeError, ValueError):
+            valid = False
+        if not valid:
             raise ValueError(f"action must be an integer in 0..6 ({', '.join(ACTIONS)}), got {action!r}")
         rt, s = self._rt, self._state
         label = self._oracle[s]
         # oracle labels belong to s_t, the state the action is taken in
         next_gt = rt.transitions[s][label] if 0 <= label < STOP else s
-        info: dict[str, Any] = {"oracle_action": label, "oracle_next_view": self._images[next_gt]}
         collided = success = terminated = False
         if a == STOP:
             terminated = True
@@ -371,8 +383,13 @@ class GraphNavEnv(gym.Env):
         self._t += 1
         self._prev_action = a
         truncated = not terminated and self._t >= self.max_steps
-        info["geodesic_distance"] = geo
-        info["collided"] = collided
+        obs = self._obs(extra_view=next_gt)
+        info: dict[str, Any] = {
+            "oracle_action": label,
+            "oracle_next_view": obs.pop("_extra"),
+            "geodesic_distance": geo,
+            "collided": collided,
+        }
         if terminated or truncated:
             info["is_success"] = success
             info["path_length"] = self._t
@@ -380,7 +397,7 @@ class GraphNavEnv(gym.Env):
             info["spl"] = self._shortest / max(self._t, self._shortest) if success else 0.0
             info["collisions"] = self._collisions
             info["scene_category"] = rt.scene.category
-        return self._obs(), reward, terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """The four views side by side, then the target image (rgb_array)."""

@@ -9,7 +9,7 @@ location, the geodesic distance in metres (``Geo`` of Eq. 1). It is computed onc
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -37,6 +37,8 @@ class GoalField:
     oracle_action: np.ndarray
     geodesic: np.ndarray
     starts: np.ndarray
+    #: the same as Python lists: the env's step indexes them with Python ints (faster than numpy scalars)
+    lists: tuple[list, list, list] = field(repr=False, compare=False, default=((), (), ()))  # type: ignore[assignment]
 
 
 class SceneOracle:
@@ -119,5 +121,5 @@ class SceneOracle:
         starts = np.flatnonzero(reachable & ~goal).astype(np.int32)
         for arr in (goal, action_distance, oracle, geodesic, starts):
             arr.flags.writeable = False
-        return GoalField(goal, action_distance, oracle, geodesic, starts)
-
+        lists = (oracle.tolist(), goal.tolist(), geodesic.tolist())
+        return GoalField(goal, action_distance, oracle, geodesic, starts, lists)

@@ -57,7 +57,9 @@ def load_scenes(dataset: str, data_dir: str | os.PathLike[str] | None = None) ->
     return scenes
 
 
-def make_dataset_env(dataset: str, data_dir: str | os.PathLike[str] | None = None, split: str = "train", **kwargs: Any) -> GraphNavEnv:
+def make_dataset_env(
+    dataset: str, data_dir: str | os.PathLike[str] | None = None, split: str = "train", **kwargs: Any
+) -> GraphNavEnv:
     """A GraphNavEnv over a converted dataset, with its splits and goal classes from ``envs/<dataset>.json``."""
     definition = env_definition(dataset)
     kwargs.setdefault("goal_classes", definition["goal_classes"])

@@ -112,6 +112,8 @@ class SceneGraph:
         :param visible: per state, the ids of the objects visible in its front view
         """
         transitions = np.asarray(transitions, dtype=np.int32)
+        if transitions.size and (transitions.min() < -1 or transitions.max() >= len(transitions)):
+            raise ValueError(f"scene {name!r}: transitions hold state ids outside -1..{len(transitions) - 1}")
         views = views_from_rotations(transitions, view_stride)
         counts = np.array([len(v) for v in visible], dtype=np.int64)
         visible_ptr = np.zeros(len(visible) + 1, dtype=np.int64)
@@ -157,7 +159,9 @@ class SceneGraph:
             if mod not in MODALITIES:
                 raise ValueError(f"scene {self.name!r}: unknown modality {mod!r}, expected one of {MODALITIES}")
             if img.dtype != np.uint8 or img.ndim != 4 or len(img) != s:
-                raise ValueError(f"scene {self.name!r}: images[{mod!r}] must be uint8 (S, H, W, C), got {img.dtype} {img.shape}")
+                raise ValueError(
+                    f"scene {self.name!r}: images[{mod!r}] must be uint8 (S, H, W, C), got {img.dtype} {img.shape}"
+                )
 
     # ------------------------------------------------------------------ queries
     @property

@@ -1,0 +1,282 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import sb3_infonav  # noqa: F401  (registers the env ids)
+from sb3_infonav.envs import GraphNavEnv, NavTask, load_tasks, make_test_env, save_tasks
+from sb3_infonav.envs.graph_nav_env import NO_ACTION
+from sb3_infonav.scenes import make_test_scene
+from sb3_infonav.scenes.scene_graph import FORWARD, ROTATE_CW, STOP
+
+GOALS = {"kitchen": {"known": ["Fridge", "Television"], "novel": []}}
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return make_test_scene(resolution=16)
+
+
+@pytest.fixture
+def env(scene):
+    return GraphNavEnv([scene], goal_classes=GOALS)
+
+
+def all_tasks(env):
+    """Every (target view, start) pair of every goal object."""
+    scene = env.scene_graph("testhouse")
+    tasks = []
+    for obj in scene.objects:
+        if obj.name not in ("Fridge", "Television"):
+            continue
+        for tv in scene.target_views(obj.id).tolist():
+            f = env._runtimes["testhouse"].oracle.field(obj.id, tv)
+            tasks += [NavTask("testhouse", int(s), obj.id, obj.name, tv) for s in f.starts]
+    return tasks
+
+
+def test_spaces(env):
+    obs, info = env.reset(seed=0)
+    assert env.action_space == gym.spaces.Discrete(7)
+    for k in range(4):
+        assert obs[f"view_{k}"].shape == (16, 16, 3) and obs[f"view_{k}"].dtype == np.uint8
+    assert obs["prev_action"] == NO_ACTION
+    assert env.observation_space.contains(obs)
+    assert set(info) >= {"task", "shortest_path_length", "geodesic_distance"}
+
+
+def test_observation_is_the_four_views_and_the_target(env, scene):
+    obs, info = env.reset(seed=3)
+    s = info["task"]["start"]
+    for k in range(4):
+        np.testing.assert_array_equal(obs[f"view_{k}"], scene.images["rgb"][scene.views[s, k]])
+    np.testing.assert_array_equal(obs["target"], scene.images["rgb"][info["task"]["target_view"]])
+    obs, *_ = env.step(ROTATE_CW)
+    np.testing.assert_array_equal(obs["view_0"], scene.images["rgb"][scene.views[s, 1]])
+    assert obs["prev_action"] == ROTATE_CW
+
+
+def test_oracle_reaches_success_in_exactly_the_shortest_path(env):
+    tasks = all_tasks(env)
+    assert len(tasks) > 500
+    for task in tasks:
+        _, info = env.reset(options={"task": task})
+        l_opt = info["shortest_path_length"]
+        for t in range(1, 101):  # noqa: B007  (t is the episode length after the loop)
+            a = env.oracle_action()
+            obs, r, term, trunc, info = env.step(a)
+            assert info["oracle_action"] == a
+            if term or trunc:
+                break
+        assert term and info["is_success"], task
+        assert t == l_opt == info["path_length"] == info["shortest_path_length"]
+        assert info["spl"] == 1.0 and r == 10.0
+
+
+def test_oracle_next_view_is_the_front_view_after_the_oracle_action(env):
+    for seed in range(20):
+        env.reset(seed=seed)
+        done = False
+        while not done:
+            a = env.oracle_action()
+            obs, _, term, trunc, info = env.step(a)
+            np.testing.assert_array_equal(info["oracle_next_view"], obs["view_0"])
+            done = term or trunc
+
+
+def test_label_belongs_to_the_state_acted_in(env):
+    env.reset(seed=1)
+    expected = env.oracle_action()
+    wrong = next(a for a in range(6) if a != expected)
+    _, _, _, _, info = env.step(wrong)
+    assert info["oracle_action"] == expected
+
+
+def find_blocked(env):
+    for task in all_tasks(env):
+        t = env.scene_graph("testhouse").transitions[task.start]
+        if (t[:4] < 0).any() and env._runtimes["testhouse"].oracle.field(task.goal_object, task.target_view).oracle_action[
+            task.start
+        ] != int(np.flatnonzero(t[:4] < 0)[0]):
+            return task, int(np.flatnonzero(t[:4] < 0)[0])
+    raise AssertionError("test scene has no blocked move")
+
+
+def test_reward_branches_of_eq1(env, scene):
+    task, blocked = find_blocked(env)
+    # t = 0: -0.01 whatever the action, even a collision
+    env.reset(options={"task": task})
+    assert env.step(blocked)[1] == pytest.approx(-0.01)
+    # collision: -0.2
+    assert env.step(blocked)[1] == pytest.approx(-0.2)
+    # rotation: no geodesic progress, -0.01
+    assert env.step(ROTATE_CW)[1] == pytest.approx(-0.01)
+    # a move: Geo(x_{t-1}) - Geo(x_t) - 0.01
+    env.reset(options={"task": task})
+    env.step(ROTATE_CW)
+    geo_before = env._geo
+    for a in range(4):
+        if scene.transitions[env._state, a] >= 0:
+            break
+    _, r, _, _, info = env.step(a)
+    assert r == pytest.approx(geo_before - info["geodesic_distance"] - 0.01)
+    # a move towards the goal earns the grid step minus 0.01
+    env.reset(options={"task": task})
+    env.step(ROTATE_CW)
+    env.step(ROTATE_CW)
+    env.step(ROTATE_CW)
+    env.step(ROTATE_CW)
+    while env.oracle_action() in (4, 5):
+        env.step(env.oracle_action())
+    if env.oracle_action() != STOP:
+        _, r, _, _, _ = env.step(env.oracle_action())
+        assert r == pytest.approx(scene.grid_step - 0.01)
+    # success: +10
+    while env.oracle_action() != STOP:
+        env.step(env.oracle_action())
+    _, r, term, _, info = env.step(STOP)
+    assert r == 10.0 and term and info["is_success"]
+
+
+def test_reward_constants_are_kwargs(scene):
+    env = GraphNavEnv([scene], goal_classes=GOALS, reward_first_step=-1.0, reward_collision=-3.0, reward_wrong_stop=-5.0)
+    task, blocked = find_blocked(env)
+    env.reset(options={"task": task})
+    assert env.step(blocked)[1] == -1.0
+    assert env.step(blocked)[1] == -3.0
+    assert env.step(STOP)[1] == -5.0
+
+
+def test_collision_leaves_the_agent_in_place(env):
+    task, blocked = find_blocked(env)
+    obs0, _ = env.reset(options={"task": task})
+    obs1, _, term, trunc, info = env.step(blocked)
+    assert info["collided"] and not term and not trunc
+    assert env._state == task.start
+    for k in range(4):
+        np.testing.assert_array_equal(obs0[f"view_{k}"], obs1[f"view_{k}"])
+    env.step(blocked)
+    while True:
+        _, _, term, trunc, info = env.step(env.oracle_action())
+        if term or trunc:
+            break
+    assert info["collisions"] == 2 and info["is_success"]
+    assert info["spl"] == pytest.approx(info["shortest_path_length"] / (info["shortest_path_length"] + 2))
+
+
+def test_stop_outside_the_goal_set_fails(env):
+    _, info = env.reset(seed=5)
+    assert not env.field.goal[info["task"]["start"]]
+    _, r, term, trunc, info = env.step(STOP)
+    assert term and not trunc
+    assert info["is_success"] is False and info["spl"] == 0.0 and info["path_length"] == 1
+
+
+def test_truncation_at_100_steps(env):
+    env.reset(seed=0)
+    for t in range(1, 101):
+        _, _, term, trunc, info = env.step(ROTATE_CW)
+        assert not term
+        assert trunc == (t == 100)
+    assert info["path_length"] == 100 and info["is_success"] is False
+
+
+def test_seeded_determinism(scene):
+    a, b = GraphNavEnv([scene], goal_classes=GOALS), GraphNavEnv([scene], goal_classes=GOALS)
+    for seed in (0, 1, 2):
+        (oa, ia), (ob, ib) = a.reset(seed=seed), b.reset(seed=seed)
+        assert ia["task"] == ib["task"]
+        for k in oa:
+            np.testing.assert_array_equal(oa[k], ob[k])
+    tasks_a = [a.reset()[1]["task"] for _ in range(30)]
+    tasks_b = [b.reset()[1]["task"] for _ in range(30)]
+    assert tasks_a == tasks_b
+    assert len({t["start"] for t in tasks_a}) > 10  # and they do vary
+
+
+def test_task_list_replays_the_same_tasks(scene, tmp_path):
+    sampler = GraphNavEnv([scene], goal_classes=GOALS)
+    tasks = [NavTask(**sampler.reset(seed=i)[1]["task"]) for i in range(12)]
+    path = save_tasks(tasks, tmp_path / "tasks.json", dataset="test")
+    assert load_tasks(path) == tasks
+    env = GraphNavEnv([scene], goal_classes=GOALS, tasks=path)
+    for _ in range(2):  # the list cycles
+        for task in tasks:
+            _, info = env.reset()
+            assert info["task"] == task.to_dict()
+    _, info = env.reset(options={"task_index": 3})
+    assert info["task"] == tasks[3].to_dict()
+
+
+def test_known_and_novel_targets(scene):
+    goals = {"kitchen": {"known": ["Fridge"], "novel": ["Television"]}}
+    known = GraphNavEnv([scene], goal_classes=goals, targets="known")
+    novel = GraphNavEnv([scene], goal_classes=goals, targets="novel")
+    assert {known.reset(seed=i)[1]["task"]["goal_class"] for i in range(20)} == {"Fridge"}
+    assert {novel.reset(seed=i)[1]["task"]["goal_class"] for i in range(20)} == {"Television"}
+
+
+def test_label_target_mode(scene):
+    env = GraphNavEnv([scene], goal_classes=GOALS, target_mode="label")
+    obs, info = env.reset(seed=0)
+    assert obs["target"].shape == (2,) and obs["target"].sum() == 1.0
+    assert env.goal_class_names[int(obs["target"].argmax())] == info["task"]["goal_class"]
+
+
+@pytest.mark.parametrize("action", [7, -1, 2.5, "forward"])
+def test_bad_action_is_a_clear_error(env, action):
+    env.reset(seed=0)
+    with pytest.raises((ValueError, TypeError), match="0..6|action"):
+        env.step(action)
+
+
+def test_step_before_reset_is_a_clear_error(env):
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(FORWARD)
+
+
+def test_class_without_reachable_target_view_is_a_clear_error():
+    # the Chair is walled in: no state sees it
+    layout = ("....#", ".A..#", ".....", "...##", "...#C")
+    scene = make_test_scene(resolution=8, layout=layout)
+    env = GraphNavEnv([scene], goal_classes=["Fridge", "Chair"])
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="no target view of class 'Chair'"):
+        env.reset(options={"goal_class": "Chair"})
+    with pytest.raises(ValueError, match="no scene of split .* has a target view"):
+        GraphNavEnv([scene], goal_classes=["Chair"])
+
+
+def test_unknown_split_is_a_clear_error(scene):
+    with pytest.raises(ValueError, match="no scene of split 'test'"):
+        GraphNavEnv([scene], split="test")
+
+
+def test_gymnasium_and_sb3_check_env(scene):
+    env = GraphNavEnv([scene], goal_classes=GOALS, render_mode="rgb_array")
+    gym_check_env(env, skip_render_check=False)
+    sb3_check_env(GraphNavEnv([scene], goal_classes=GOALS), warn=True)
+
+
+def test_registered_ids_make_envs():
+    env = gym.make("InfoNav/TestHouse-v0")
+    obs, _ = env.reset(seed=0)
+    assert obs["view_0"].shape == (64, 64, 3)
+    assert isinstance(make_test_env(resolution=32).reset(seed=0)[0]["view_0"], np.ndarray)
+    for env_id in ("InfoNav/SynthHouse-v0", "InfoNav/AVD-v0", "InfoNav/THOR-v0"):
+        assert env_id in gym.registry
+
+
+def test_dataset_env_without_data_is_a_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="convert the avd dataset"):
+        gym.make("InfoNav/AVD-v0", data_dir=tmp_path / "nothing")
+
+
+def test_dataset_env_reads_converted_scene_caches(tmp_path):
+    make_test_scene(resolution=16, name="FloorPlan26", split=None).save(tmp_path / "FloorPlan26")
+    env = gym.make("InfoNav/THOR-v0", data_dir=tmp_path, split="test", goal_classes=GOALS)
+    _, info = env.reset(seed=0)
+    assert info["task"]["scene"] == "FloorPlan26"
+    with pytest.raises(ValueError, match="no scene of split 'train'"):
+        gym.make("InfoNav/THOR-v0", data_dir=tmp_path, split="train")
