@@ -1,0 +1,758 @@
+"""Evaluation: navigation metrics, their aggregation in the shape of the paper's tables, and the episode loop.
+
+Metrics are small named objects in the manner of habitat-lab (:class:`Success`, :class:`SPL`,
+:class:`PathLength`, :class:`Collisions`, :class:`DistanceToGoal`): each is reset with the
+``reset()`` info of an episode and updated with every ``step()`` info. An episode's values become
+an :class:`EpisodeResult`; :func:`summarize` aggregates episodes into one row of Table I (SR, SPL,
+SR and SPL for L >= 5, P, CR), :func:`per_category` into one row per scene category and
+:func:`per_distance` into the bins of Fig. 3. Definitions follow ``docs/PROTOCOL.md`` ("Metrics").
+
+:func:`evaluate` runs a policy (a saved model, the shortest-path oracle or a uniform random policy)
+on a task list, in one process or several. Each worker replays a fixed slice of the task list and
+results are put back in task order, so the same model and tasks give the same numbers on every run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import zipfile
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from functools import partial
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from sb3_infonav.envs.graph_nav_env import GraphNavEnv, NavTask, load_tasks
+from sb3_infonav.envs.oracle import SceneOracle
+from sb3_infonav.scenes.scene_graph import ACTIONS, STOP, SceneGraph
+
+#: Shortest paths of at least this many actions (stop included) form the "L >= 5" columns of Table I.
+MIN_LONG_PATH = 5
+#: P counts tasks whose geodesic / Euclidean start-goal distance lies in this range (Savva et al. 2019).
+STRAIGHT_RATIO = (1.0, 1.1)
+#: JSON schema tag of the file written by ``sb3-infonav evaluate``.
+SCHEMA = "sb3-infonav/evaluation/v1"
+
+
+# ---------------------------------------------------------------------------------------------- measures
+class Measure:
+    """One per-episode metric, fed the ``reset()`` info and then every ``step()`` info of the episode."""
+
+    #: the metric's key in :class:`EpisodeResult` and in the JSON file
+    uuid: ClassVar[str] = ""
+
+    def reset_metric(self, info: Mapping[str, Any]) -> None:
+        """Start an episode.
+
+        :param info: the ``reset()`` info of the episode
+        """
+
+    def update_metric(self, action: int, info: Mapping[str, Any]) -> None:
+        """Account for one step.
+
+        :param action: the action taken
+        :param info: the ``step()`` info it returned
+        """
+
+    def get_metric(self) -> float:
+        raise NotImplementedError
+
+
+class Success(Measure):
+    """1 when the agent stopped inside the goal set, else 0."""
+
+    uuid = "success"
+
+    def reset_metric(self, info: Mapping[str, Any]) -> None:
+        self._value = 0.0
+
+    def update_metric(self, action: int, info: Mapping[str, Any]) -> None:
+        if "is_success" in info:
+            self._value = float(bool(info["is_success"]))
+
+    def get_metric(self) -> float:
+        return self._value
+
+
+class PathLength(Measure):
+    """The agent's path length p in actions, the final stop included (moves into walls count too)."""
+
+    uuid = "path_length"
+
+    def reset_metric(self, info: Mapping[str, Any]) -> None:
+        self._steps = 0
+
+    def update_metric(self, action: int, info: Mapping[str, Any]) -> None:
+        self._steps += 1
+
+    def get_metric(self) -> float:
+        return float(self._steps)
+
+
+class SPL(Measure):
+    """Success weighted by path length, S * l / max(p, l) (Anderson et al. 2018).
+
+    l (``shortest_path_length`` of the reset info) and p are both counted in actions with the stop,
+    so the oracle scores exactly 1 (PROTOCOL.md).
+    """
+
+    uuid = "spl"
+
+    def reset_metric(self, info: Mapping[str, Any]) -> None:
+        self._shortest = int(info["shortest_path_length"])
+        self._success = Success()
+        self._length = PathLength()
+        for m in (self._success, self._length):
+            m.reset_metric(info)
+
+    def update_metric(self, action: int, info: Mapping[str, Any]) -> None:
+        self._success.update_metric(action, info)
+        self._length.update_metric(action, info)
+
+    def get_metric(self) -> float:
+        p, s = self._length.get_metric(), self._success.get_metric()
+        return s * self._shortest / max(p, self._shortest) if self._shortest > 0 else s
+
+
+class Collisions(Measure):
+    """Number of moves into an obstacle (the agent stays where it was)."""
+
+    uuid = "collisions"
+
+    def reset_metric(self, info: Mapping[str, Any]) -> None:
+        self._count = 0
+
+    def update_metric(self, action: int, info: Mapping[str, Any]) -> None:
+        self._count += int(bool(info.get("collided", False)))
+
+    def get_metric(self) -> float:
+        return float(self._count)
+
+
+class DistanceToGoal(Measure):
+    """Geodesic distance in metres from the agent's last location to the nearest goal location."""
+
+    uuid = "distance_to_goal"
+
+    def reset_metric(self, info: Mapping[str, Any]) -> None:
+        self._value = float(info["geodesic_distance"])
+
+    def update_metric(self, action: int, info: Mapping[str, Any]) -> None:
+        self._value = float(info["geodesic_distance"])
+
+    def get_metric(self) -> float:
+        return self._value
+
+
+#: The measures every evaluation records.
+DEFAULT_MEASURES: tuple[type[Measure], ...] = (Success, SPL, PathLength, Collisions, DistanceToGoal)
+
+
+# ---------------------------------------------------------------------------------------------- episodes
+@dataclass
+class EpisodeResult:
+    """The record of one evaluated episode.
+
+    :param index: position of the task in the evaluated task list
+    :param task: the task (``NavTask.to_dict()``)
+    :param scene_category: the scene's category (``kitchen``, ``living_room``, ...)
+    :param shortest_path_length: l, actions of a shortest path, stop included
+    :param geodesic_distance: geodesic start-goal distance in metres
+    :param euclidean_distance: Euclidean start-goal distance in metres
+    :param success: stopped inside the goal set
+    :param spl: S * l / max(p, l)
+    :param path_length: p, actions taken, stop included
+    :param collisions: moves into obstacles
+    :param distance_to_goal: geodesic distance to the goal at the end, metres
+    :param episode_return: sum of rewards
+    :param actions: the actions taken, in order (trajectories and videos are replayed from them)
+    """
+
+    index: int
+    task: dict[str, Any]
+    scene_category: str
+    shortest_path_length: int
+    geodesic_distance: float
+    euclidean_distance: float
+    success: bool
+    spl: float
+    path_length: int
+    collisions: int
+    distance_to_goal: float
+    episode_return: float = 0.0
+    actions: list[int] = field(default_factory=list)
+
+    @property
+    def geodesic_ratio(self) -> float:
+        """Geodesic over Euclidean start-goal distance; 1 when both are 0 (the start already faces a goal location)."""
+        if self.euclidean_distance <= 1e-9:
+            return 1.0 if self.geodesic_distance <= 1e-9 else math.inf
+        return self.geodesic_distance / self.euclidean_distance
+
+    @property
+    def near_straight(self) -> bool:
+        """The task counts towards P: its geodesic/Euclidean ratio lies in [1, 1.1] (float32 geodesics: 1e-6 slack)."""
+        lo, hi = STRAIGHT_RATIO
+        return lo - 1e-6 <= self.geodesic_ratio <= hi + 1e-6
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        ratio = self.geodesic_ratio
+        d["geodesic_ratio"] = ratio if math.isfinite(ratio) else None
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> EpisodeResult:
+        names = cls.__dataclass_fields__
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+
+class EpisodeRecorder:
+    """Feeds the measures of one episode and turns them into an :class:`EpisodeResult`.
+
+    :param index: position of the task in the task list
+    :param reset_info: the ``reset()`` info of the episode
+    :param measures: measure classes to record
+    """
+
+    def __init__(self, index: int, reset_info: Mapping[str, Any], measures: Sequence[type[Measure]] = DEFAULT_MEASURES) -> None:
+        for key in ("task", "shortest_path_length", "geodesic_distance"):
+            if key not in reset_info:
+                raise KeyError(f"reset info lacks {key!r} (got {sorted(reset_info)}); is the env a GraphNavEnv?")
+        self.index = index
+        self.reset_info = dict(reset_info)
+        self.measures = [m() for m in measures]
+        for m in self.measures:
+            m.reset_metric(reset_info)
+        self.actions: list[int] = []
+        self.episode_return = 0.0
+
+    def step(self, action: int, reward: float, info: Mapping[str, Any]) -> None:
+        """Account for one step.
+
+        :param action: the action taken
+        :param reward: its reward
+        :param info: the ``step()`` info
+        """
+        self.actions.append(int(action))
+        self.episode_return += float(reward)
+        for m in self.measures:
+            m.update_metric(int(action), info)
+
+    def finish(self) -> EpisodeResult:
+        values = {m.uuid: m.get_metric() for m in self.measures}
+        r = self.reset_info
+        return EpisodeResult(
+            index=self.index,
+            task=dict(r["task"]),
+            scene_category=str(r.get("scene_category", "unknown")),
+            shortest_path_length=int(r["shortest_path_length"]),
+            geodesic_distance=float(r["geodesic_distance"]),
+            euclidean_distance=float(r.get("euclidean_distance", math.nan)),
+            success=bool(values.get("success", 0.0)),
+            spl=float(values.get("spl", 0.0)),
+            path_length=int(values.get("path_length", len(self.actions))),
+            collisions=int(values.get("collisions", 0)),
+            distance_to_goal=float(values.get("distance_to_goal", math.nan)),
+            episode_return=self.episode_return,
+            actions=list(self.actions),
+        )
+
+
+# ---------------------------------------------------------------------------------------------- aggregation
+def _mean(values: Sequence[float]) -> float | None:
+    return float(np.mean(values)) if len(values) else None
+
+
+def summarize(episodes: Sequence[EpisodeResult], min_length: int = MIN_LONG_PATH) -> dict[str, Any]:
+    """One row of Table I: SR, SPL, SR and SPL for L >= ``min_length``, P and CR, as fractions in [0, 1].
+
+    A value over an empty set is ``None``.
+
+    :param episodes: the evaluated episodes
+    :param min_length: shortest-path length (actions, stop included) of the "L >= 5" subset
+    """
+    long = [e for e in episodes if e.shortest_path_length >= min_length]
+    return {
+        "n_episodes": len(episodes),
+        "sr": _mean([float(e.success) for e in episodes]),
+        "spl": _mean([e.spl for e in episodes]),
+        "n_long": len(long),
+        "sr_long": _mean([float(e.success) for e in long]),
+        "spl_long": _mean([e.spl for e in long]),
+        "p": _mean([float(e.near_straight) for e in episodes]),
+        "cr": _mean([float(e.collisions > 0) for e in episodes]),
+        "mean_path_length": _mean([e.path_length for e in episodes]),
+        "mean_shortest_path_length": _mean([e.shortest_path_length for e in episodes]),
+        "mean_collisions": _mean([e.collisions for e in episodes]),
+        "mean_geodesic_distance": _mean([e.geodesic_distance for e in episodes]),
+        "mean_distance_to_goal": _mean([e.distance_to_goal for e in episodes]),
+        "mean_return": _mean([e.episode_return for e in episodes]),
+    }
+
+
+def per_category(episodes: Sequence[EpisodeResult], min_length: int = MIN_LONG_PATH) -> dict[str, dict[str, Any]]:
+    """:func:`summarize` per scene category, categories in sorted order.
+
+    :param episodes: the evaluated episodes
+    :param min_length: see :func:`summarize`
+    """
+    cats = sorted({e.scene_category for e in episodes})
+    return {c: summarize([e for e in episodes if e.scene_category == c], min_length) for c in cats}
+
+
+def per_distance(episodes: Sequence[EpisodeResult], bin_width: float = 1.0) -> list[dict[str, Any]]:
+    """SR and SPL per bin of start geodesic distance (paper Fig. 3): bins ``[k w, (k+1) w)`` from 0 to the farthest start.
+
+    Empty bins are kept (``n = 0``, rates ``None``) so that curves of several policies share their x axis.
+
+    :param episodes: the evaluated episodes
+    :param bin_width: bin width in metres
+    """
+    if bin_width <= 0:
+        raise ValueError(f"bin_width must be positive, got {bin_width}")
+    if not episodes:
+        return []
+    far = max(e.geodesic_distance for e in episodes)
+    n_bins = int(far // bin_width) + 1
+    bins = []
+    for k in range(n_bins):
+        lo, hi = k * bin_width, (k + 1) * bin_width
+        inside = [e for e in episodes if lo <= e.geodesic_distance < hi or (k == n_bins - 1 and e.geodesic_distance == hi)]
+        bins.append(
+            {
+                "lo": lo,
+                "hi": hi,
+                "n": len(inside),
+                "sr": _mean([float(e.success) for e in inside]),
+                "spl": _mean([e.spl for e in inside]),
+            }
+        )
+    return bins
+
+
+@dataclass
+class EvaluationResult:
+    """The outcome of evaluating one policy on one task list.
+
+    :param label: the row name (``"model"``, ``"oracle"``, ``"random"`` or a model file name)
+    :param config: what was evaluated and how (env id, split, targets, policy, seed, ...)
+    :param episodes: the episodes in task-list order
+    :param bin_width: bin width of :attr:`per_distance`, metres
+    """
+
+    label: str
+    config: dict[str, Any]
+    episodes: list[EpisodeResult]
+    bin_width: float = 1.0
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        return summarize(self.episodes)
+
+    @property
+    def per_category(self) -> dict[str, dict[str, Any]]:
+        return per_category(self.episodes)
+
+    @property
+    def per_distance(self) -> list[dict[str, Any]]:
+        return per_distance(self.episodes, self.bin_width)
+
+    def to_dict(self, with_episodes: bool = True) -> dict[str, Any]:
+        """The JSON form (see ``sb3-infonav evaluate --help`` and the module docstring of ``cli_evaluate``)."""
+        d: dict[str, Any] = {
+            "label": self.label,
+            "config": self.config,
+            "summary": self.summary,
+            "per_category": self.per_category,
+            "per_distance": self.per_distance,
+        }
+        if with_episodes:
+            d["episodes"] = [e.to_dict() for e in self.episodes]
+        return d
+
+
+# ---------------------------------------------------------------------------------------------- tasks
+def make_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> GraphNavEnv:
+    """The unwrapped GraphNavEnv of an env id (module level so that worker processes can pickle it).
+
+    :param env_id: a registered id, e.g. ``InfoNav/TestHouse-v0``
+    :param env_kwargs: keyword arguments of the env
+    """
+    import sb3_infonav  # noqa: F401  (registers the ids in a fresh worker process)
+
+    if env_id not in gym.registry:
+        known = sorted(k for k in gym.registry if k.startswith("InfoNav/"))
+        raise ValueError(f"unknown env id {env_id!r}; the registered InfoNav ids are {known}")
+    env = gym.make(env_id, **dict(env_kwargs or {})).unwrapped
+    if not isinstance(env, GraphNavEnv):
+        raise TypeError(f"{env_id} makes a {type(env).__name__}; evaluation needs a GraphNavEnv")
+    return env
+
+
+def sample_tasks(env: GraphNavEnv, n: int, seed: int = 0) -> list[NavTask]:
+    """``n`` tasks drawn by the env's own sampler from ``seed`` (the same seed gives the same list).
+
+    :param env: an env without a task list
+    :param n: number of tasks
+    :param seed: seed of the sampler
+    """
+    if n <= 0:
+        raise ValueError(f"the number of episodes must be positive, got {n}")
+    tasks = []
+    for i in range(n):
+        _, info = env.reset(seed=seed if i == 0 else None)
+        tasks.append(NavTask.from_dict(info["task"]))
+    return tasks
+
+
+def read_tasks(path: str | os.PathLike[str], env: GraphNavEnv) -> list[NavTask]:
+    """A task list file, checked entry by entry against the env's scenes.
+
+    :param path: JSON file: a list of task dicts or ``{"tasks": [...]}``
+    :param env: the env the tasks will run in
+    :raises ValueError: naming the file and every bad entry
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"task list {path} does not exist")
+    try:
+        raw = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"task list {path} is not valid JSON: {e}") from None
+    entries = raw.get("tasks") if isinstance(raw, dict) else raw
+    if not isinstance(entries, list):
+        raise ValueError(f"task list {path} must hold a list of tasks or {{\"tasks\": [...]}}, got {type(raw).__name__}")
+    problems, tasks = [], []
+    for i, entry in enumerate(entries):
+        try:
+            if not isinstance(entry, Mapping):
+                raise ValueError(f"expected a dict with scene, start, goal_object, target_view, got {entry!r}")
+            task = load_tasks([entry])[0]
+            check_task(env, task)
+            tasks.append(task)
+        except (ValueError, KeyError, TypeError) as e:
+            problems.append(f"  entry {i}: {e}")
+    if problems:
+        shown = problems[:10] + ([f"  ... and {len(problems) - 10} more"] if len(problems) > 10 else [])
+        raise ValueError(f"task list {path} has {len(problems)} bad entries of {len(entries)}:\n" + "\n".join(shown))
+    if not tasks:
+        raise ValueError(f"task list {path} is empty")
+    return tasks
+
+
+def check_task(env: GraphNavEnv, task: NavTask) -> None:
+    """Raise ValueError unless ``task`` can run in ``env`` (known scene, valid ids, goal reachable from the start)."""
+    if task.scene not in env.scene_names:
+        raise ValueError(f"scene {task.scene!r} is not in this env (scenes: {env.scene_names})")
+    scene = env.scene_graph(task.scene)
+    if not 0 <= task.start < scene.num_states:
+        raise ValueError(f"start {task.start} is not a state of {task.scene!r} (0..{scene.num_states - 1})")
+    if not 0 <= task.target_view < scene.num_states:
+        raise ValueError(f"target_view {task.target_view} is not a state of {task.scene!r} (0..{scene.num_states - 1})")
+    scene.object(task.goal_object)  # KeyError naming the scene and the id
+    env.reset(options={"task": task})  # the env's own reachability check
+
+
+# ---------------------------------------------------------------------------------------------- policies
+class EvalPolicy:
+    """What the episode loop asks of a policy: one action per env of a VecEnv."""
+
+    #: row name in the tables
+    label = "policy"
+
+    def start_episode(self, env_index: int, task_index: int) -> None:
+        """Env ``env_index`` starts the task at position ``task_index`` of the task list."""
+
+    def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class OraclePolicy(EvalPolicy):
+    """The shortest-path oracle, ``env.oracle_action()`` (the ceiling row: SR = SPL = 1)."""
+
+    label = "oracle"
+
+    def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
+        return np.asarray(vec_env.env_method("oracle_action"), dtype=np.int64)
+
+
+class RandomPolicy(EvalPolicy):
+    """Uniform random actions (the floor row); each task draws from its own generator seeded by (seed, task index).
+
+    Per-task generators make its numbers independent of how tasks are spread over workers.
+
+    :param seed: base seed
+    :param n_actions: size of the action space
+    """
+
+    label = "random"
+
+    def __init__(self, seed: int = 0, n_actions: int = len(ACTIONS)) -> None:
+        self.seed, self.n_actions = int(seed), int(n_actions)
+        self._rngs: dict[int, np.random.Generator] = {}
+
+    def start_episode(self, env_index: int, task_index: int) -> None:
+        self._rngs[env_index] = np.random.default_rng([self.seed, task_index])
+
+    def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
+        return np.array([self._rngs[i].integers(self.n_actions) for i in range(len(episode_starts))], dtype=np.int64)
+
+
+class ModelPolicy(EvalPolicy):
+    """A trained SB3 model, through ``model.predict`` (recurrent policies get their state and ``episode_start``).
+
+    :param model: an SB3 algorithm (InfoNavA2C, A2C, PPO, RecurrentPPO, ...)
+    :param deterministic: take the most likely action instead of sampling
+    :param label: row name
+    """
+
+    def __init__(self, model: Any, deterministic: bool = False, label: str = "model") -> None:
+        self.model, self.deterministic, self.label = model, deterministic, label
+        self._state: Any = None
+
+    def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
+        # non-recurrent policies ignore state and episode_start and hand the state back unchanged
+        actions, self._state = self.model.predict(
+            obs, state=self._state, episode_start=episode_starts, deterministic=self.deterministic
+        )
+        return np.asarray(actions, dtype=np.int64).reshape(-1)
+
+
+#: --algo name -> (module, class)
+ALGOS: dict[str, tuple[str, str]] = {
+    "infonav_a2c": ("sb3_infonav.infonav_a2c", "InfoNavA2C"),
+    "a2c": ("stable_baselines3", "A2C"),
+    "ppo": ("stable_baselines3", "PPO"),
+    "recurrent_ppo": ("sb3_contrib", "RecurrentPPO"),
+}
+
+
+def _saved_policy_module(path: Path) -> str:
+    """The module of the policy class recorded in a saved model's ``data`` (empty when unreadable)."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            data = json.loads(zf.read("data"))
+        return str(data.get("policy_class", {}).get("__module__", ""))
+    except (KeyError, ValueError, zipfile.BadZipFile, AttributeError):
+        return ""
+
+
+def resolve_algo(path: str | os.PathLike[str], algo: str = "auto") -> str:
+    """The ``ALGOS`` key to load a model with: ``algo`` itself, or guessed from the saved policy class.
+
+    ``auto`` picks RecurrentPPO for sb3-contrib recurrent policies, InfoNavA2C for this package's
+    policies or when it is importable, else A2C (A2C and PPO policies predict alike).
+
+    :param path: the saved ``.zip``
+    :param algo: a key of :data:`ALGOS` or ``"auto"``
+    """
+    if algo != "auto":
+        if algo not in ALGOS:
+            raise ValueError(f"unknown --algo {algo!r}; expected auto or one of {sorted(ALGOS)}")
+        return algo
+    module = _saved_policy_module(Path(path))
+    if "recurrent" in module:
+        return "recurrent_ppo"
+    if module.startswith("sb3_infonav"):
+        return "infonav_a2c"
+    if module.startswith("stable_baselines3"):
+        return "a2c"
+    try:
+        __import__(ALGOS["infonav_a2c"][0])
+        return "infonav_a2c"
+    except ImportError:
+        return "a2c"
+
+
+def load_model(path: str | os.PathLike[str], algo: str = "auto", device: str = "auto") -> Any:
+    """Load a saved SB3 model.
+
+    :param path: the ``.zip`` written by ``model.save`` (the suffix may be left out)
+    :param algo: a key of :data:`ALGOS` or ``"auto"`` (:func:`resolve_algo`)
+    :param device: torch device
+    """
+    import importlib
+
+    p = Path(path)
+    if not p.is_file() and p.with_suffix(".zip").is_file():
+        p = p.with_suffix(".zip")
+    if not p.is_file():
+        raise FileNotFoundError(f"model file {path} does not exist (expected a .zip saved by model.save)")
+    if not zipfile.is_zipfile(p):
+        raise ValueError(f"model file {p} is not a zip archive saved by an SB3 model")
+    key = resolve_algo(p, algo)
+    module, name = ALGOS[key]
+    try:
+        cls = getattr(importlib.import_module(module), name)
+    except ImportError as e:
+        extra = " (pip install sb3-contrib)" if module == "sb3_contrib" else ""
+        raise ImportError(f"--algo {key} needs {module}.{name}, which cannot be imported: {e}{extra}") from None
+    return cls.load(p, device=device)
+
+
+def model_resolution(model: Any) -> int | None:
+    """The image side a model was trained on, read from its observation space (channel-first after SB3's transpose)."""
+    space = getattr(model, "observation_space", None)
+    if isinstance(space, gym.spaces.Dict) and "view_0" in space.spaces:
+        return int(space["view_0"].shape[-2])
+    return None
+
+
+def check_spaces(model: Any, env: GraphNavEnv) -> None:
+    """Raise ValueError when the env's observations do not fit the model."""
+    from stable_baselines3.common.preprocessing import is_image_space_channels_first
+
+    ms = getattr(model, "observation_space", None)
+    if not isinstance(ms, gym.spaces.Dict):
+        raise ValueError(f"the model expects {ms}, a GraphNavEnv gives Dict observations")
+    for key, space in env.observation_space.spaces.items():
+        if key not in ms.spaces:
+            raise ValueError(f"the model has no observation key {key!r} (it has {sorted(ms.spaces)})")
+        want = ms[key].shape
+        got = space.shape
+        if len(want) == 3 and is_image_space_channels_first(ms[key]):
+            got = (got[2], got[0], got[1]) if len(got) == 3 else got
+        if tuple(want) != tuple(got):
+            raise ValueError(
+                f"observation {key!r}: the model expects shape {want}, the env gives {space.shape}; pass --resolution"
+            )
+
+
+# ---------------------------------------------------------------------------------------------- episode loop
+def _worker_env(env_id: str, env_kwargs: dict[str, Any]) -> GraphNavEnv:
+    return make_env(env_id, env_kwargs)
+
+
+def assign_tasks(n_tasks: int, n_workers: int) -> list[list[int]]:
+    """Task indices of each worker: worker ``i`` replays tasks ``i, i + n, i + 2n, ...`` (a fixed, balanced split).
+
+    :param n_tasks: length of the task list
+    :param n_workers: number of env processes
+    """
+    n_workers = max(1, min(n_workers, n_tasks))
+    return [list(range(i, n_tasks, n_workers)) for i in range(n_workers)]
+
+
+def evaluate(
+    env_id: str,
+    tasks: Sequence[NavTask],
+    policy: EvalPolicy,
+    env_kwargs: Mapping[str, Any] | None = None,
+    n_envs: int = 1,
+    seed: int = 0,
+    progress: bool = True,
+    config: Mapping[str, Any] | None = None,
+    bin_width: float = 1.0,
+    start_method: str | None = None,
+    measures: Sequence[type[Measure]] = DEFAULT_MEASURES,
+) -> EvaluationResult:
+    """Run ``policy`` once on every task and record the episodes.
+
+    Worker ``i`` gets its slice of the task list (:func:`assign_tasks`) as its ``tasks`` kwarg and
+    replays it in order; episodes are stored by task index, so the result does not depend on which
+    worker finishes first. Workers that are done keep stepping (a VecEnv steps all envs) and their
+    extra episodes are dropped.
+
+    :param env_id: registered env id
+    :param tasks: the task list
+    :param policy: the policy to run
+    :param env_kwargs: env keyword arguments (``tasks`` is set here)
+    :param n_envs: env processes; more than 1 uses a SubprocVecEnv
+    :param seed: seed of torch (stochastic models) and of the envs
+    :param progress: show a tqdm bar over episodes
+    :param config: recorded in the result as is
+    :param bin_width: bin width of the distance table, metres
+    :param start_method: multiprocessing start method of the SubprocVecEnv (its default when None)
+    :param measures: measure classes to record
+    """
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from tqdm.auto import tqdm
+
+    if not tasks:
+        raise ValueError("the task list is empty")
+    kwargs = {k: v for k, v in dict(env_kwargs or {}).items() if k != "tasks"}
+    slices = assign_tasks(len(tasks), n_envs)
+    fns: list[Callable[[], gym.Env]] = [
+        partial(_worker_env, env_id, {**kwargs, "tasks": [tasks[j].to_dict() for j in sl]}) for sl in slices
+    ]
+    set_random_seed(seed)
+    vec = DummyVecEnv(fns) if len(fns) == 1 else SubprocVecEnv(fns, start_method=start_method)
+    results: list[EpisodeResult | None] = [None] * len(tasks)
+    try:
+        vec.seed(seed)
+        obs = vec.reset()
+        n = vec.num_envs
+        pos = [0] * n
+        recorders: list[EpisodeRecorder | None] = [None] * n
+
+        def start(i: int) -> None:
+            idx = slices[i][pos[i]]
+            info = vec.reset_infos[i]
+            if NavTask.from_dict(info["task"]) != tasks[idx]:
+                raise RuntimeError(f"worker {i} runs {info['task']}, expected task {idx} {tasks[idx].to_dict()}")
+            recorders[i] = EpisodeRecorder(idx, info, measures)
+            policy.start_episode(i, idx)
+
+        for i in range(n):
+            start(i)
+        episode_starts = np.ones(n, dtype=bool)
+        with tqdm(total=len(tasks), desc=f"evaluate {policy.label}", unit="ep", disable=not progress) as bar:
+            while any(r is not None for r in recorders):
+                actions = policy.act(obs, vec, episode_starts)
+                obs, rewards, dones, infos = vec.step(actions)
+                for i in range(n):
+                    rec = recorders[i]
+                    if rec is None:
+                        continue
+                    rec.step(int(actions[i]), float(rewards[i]), infos[i])
+                    if dones[i]:
+                        results[rec.index] = rec.finish()
+                        bar.update(1)
+                        pos[i] += 1
+                        recorders[i] = None
+                        if pos[i] < len(slices[i]):
+                            start(i)
+                episode_starts = np.asarray(dones, dtype=bool)
+    finally:
+        vec.close()
+    done = [r for r in results if r is not None]
+    assert len(done) == len(tasks)
+    return EvaluationResult(policy.label, dict(config or {}), done, bin_width)
+
+
+# ---------------------------------------------------------------------------------------------- replay
+def replay_states(scene: SceneGraph, start: int, actions: Sequence[int]) -> np.ndarray:
+    """The states visited by an episode, start first, one per action (a blocked move or the stop stays put).
+
+    :param scene: the episode's scene
+    :param start: start state
+    :param actions: the actions taken
+    """
+    t = np.asarray(scene.transitions)
+    states = [int(start)]
+    s = int(start)
+    for a in actions:
+        if a != STOP:
+            nxt = int(t[s, a])
+            s = nxt if nxt >= 0 else s
+        states.append(s)
+    return np.asarray(states, dtype=np.int64)
+
+
+def goal_locations(env: GraphNavEnv, task: NavTask | Mapping[str, Any]) -> np.ndarray:
+    """Location ids where stopping (facing the goal object) succeeds for ``task``.
+
+    :param env: an env holding the task's scene
+    :param task: the task
+    """
+    task = task if isinstance(task, NavTask) else NavTask.from_dict(task)
+    scene = env.scene_graph(task.scene)
+    goal = SceneOracle(scene).goal_set(task.goal_object, task.target_view, env.success_distance)
+    return np.unique(np.asarray(scene.location)[goal])
