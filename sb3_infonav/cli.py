@@ -12,7 +12,9 @@ import importlib
 import sys
 
 #: subcommand -> (module, one-line help)
-COMMANDS: dict[str, tuple[str, str]] = {}
+COMMANDS: dict[str, tuple[str, str]] = {
+    "zoo": ("sb3_infonav.zoo", "run rl_zoo3 train/enjoy with infonav_a2c registered"),
+}
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:

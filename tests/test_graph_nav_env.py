@@ -280,3 +280,16 @@ def test_dataset_env_reads_converted_scene_caches(tmp_path):
     assert info["task"]["scene"] == "FloorPlan26"
     with pytest.raises(ValueError, match="no scene of split 'train'"):
         gym.make("InfoNav/THOR-v0", data_dir=tmp_path, split="train")
+
+
+def test_scene_categories_restrict_sampling():
+    scenes = [make_test_scene(8, name="k", category="kitchen"), make_test_scene(8, name="b", category="bedroom")]
+    goals = {c: {"known": ["Fridge"], "novel": []} for c in ("kitchen", "bedroom")}
+    env = GraphNavEnv(scenes, goal_classes=goals)
+    assert {env.reset(seed=i)[1]["task"]["scene"] for i in range(20)} == {"k", "b"}
+    assert env.set_scene_categories(["bedroom"]) == ["b"]
+    assert {env.reset(seed=i)[1]["task"]["scene"] for i in range(20)} == {"b"}
+    with pytest.raises(ValueError, match="no scene of categories"):
+        env.set_scene_categories(["bathroom"])
+    env.set_scene_categories(None)
+    assert {env.reset(seed=i)[1]["task"]["scene"] for i in range(20)} == {"k", "b"}

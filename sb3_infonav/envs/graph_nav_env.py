@@ -235,6 +235,21 @@ class GraphNavEnv(gym.Env):
         """The shortest-path action from the current state (the label the next ``step`` will report)."""
         return int(self._oracle[self._state])
 
+    def set_scene_categories(self, categories: Sequence[str] | None) -> list[str]:
+        """Sample training tasks only from scenes of these categories (the paper's curriculum); None restores all.
+
+        :return: the names of the scenes now sampled
+        """
+        scenes = [n for n, cs in self._scene_classes.items() if cs]
+        if categories is not None:
+            wanted = set(categories)
+            scenes = [n for n in scenes if self._runtimes[n].scene.category in wanted]
+            if not scenes:
+                have = sorted({rt.scene.category for rt in self._runtimes.values()})
+                raise ValueError(f"no scene of categories {sorted(wanted)} to sample from; this env has categories {have}")
+        self._sampled_scenes = scenes
+        return list(scenes)
+
     def scene_graph(self, name: str) -> SceneGraph:
         return self._runtimes[name].scene
 
