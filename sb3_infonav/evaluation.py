@@ -220,7 +220,9 @@ class EpisodeRecorder:
     :param measures: measure classes to record
     """
 
-    def __init__(self, index: int, reset_info: Mapping[str, Any], measures: Sequence[type[Measure]] = DEFAULT_MEASURES) -> None:
+    def __init__(
+        self, index: int, reset_info: Mapping[str, Any], measures: Sequence[type[Measure]] = DEFAULT_MEASURES
+    ) -> None:
         for key in ("task", "shortest_path_length", "geodesic_distance"):
             if key not in reset_info:
                 raise KeyError(f"reset info lacks {key!r} (got {sorted(reset_info)}); is the env a GraphNavEnv?")
@@ -427,7 +429,7 @@ def read_tasks(path: str | os.PathLike[str], env: GraphNavEnv) -> list[NavTask]:
         raise ValueError(f"task list {path} is not valid JSON: {e}") from None
     entries = raw.get("tasks") if isinstance(raw, dict) else raw
     if not isinstance(entries, list):
-        raise ValueError(f"task list {path} must hold a list of tasks or {{\"tasks\": [...]}}, got {type(raw).__name__}")
+        raise ValueError(f'task list {path} must hold a list of tasks or {{"tasks": [...]}}, got {type(raw).__name__}')
     problems, tasks = [], []
     for i, entry in enumerate(entries):
         try:
