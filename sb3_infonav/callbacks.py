@@ -1,4 +1,4 @@
-"""Training callbacks: the paper's scene curriculum.
+"""Training callbacks: the paper's scene curriculum and validation with best-model selection.
 
 Configured in a zoo YAML file like any rl-zoo callback::
 
@@ -10,7 +10,10 @@ Configured in a zoo YAML file like any rl-zoo callback::
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
@@ -58,3 +61,91 @@ class SceneCurriculum(BaseCallback):
         if stage != self.stage:
             self._set_stage(stage)
         return True
+
+
+class NavEvalCallback(BaseCallback):
+    """Evaluate on a fixed validation task list, log SR/SPL and keep the best model by SR.
+
+    The paper selects "the model which performs best on the validation set"; SR decides, SPL breaks ties.
+    The task list is drawn once (from ``seed``) so every evaluation runs the same tasks.
+
+    :param env_id: env id of the validation env
+    :param env_kwargs: its kwargs (e.g. ``split="val"``)
+    :param n_episodes: validation tasks
+    :param eval_freq: evaluate every this many calls (env steps / n_envs)
+    :param run_dir: where ``best_model.zip`` and ``evaluations.json`` go
+    :param deterministic: act with the most likely action
+    :param seed: seed of the task list and of the evaluation
+    """
+
+    def __init__(
+        self,
+        env_id: str,
+        env_kwargs: Mapping[str, Any] | None,
+        n_episodes: int = 100,
+        eval_freq: int = 10_000,
+        run_dir: str | Path = ".",
+        deterministic: bool = True,
+        seed: int = 0,
+        verbose: int = 1,
+    ) -> None:
+        super().__init__(verbose)
+        self.env_id, self.env_kwargs = env_id, dict(env_kwargs or {})
+        self.n_episodes, self.eval_freq, self.deterministic, self.seed = n_episodes, eval_freq, deterministic, seed
+        self.run_dir = Path(run_dir)
+        self.best_success_rate = -1.0
+        self.best_spl = -1.0
+        self.history: list[dict[str, Any]] = []
+        self._tasks: list[Any] | None = None
+
+    def _on_training_start(self) -> None:
+        from sb3_infonav.evaluation import make_env, sample_tasks
+
+        env = make_env(self.env_id, self.env_kwargs)
+        self._tasks = sample_tasks(env, self.n_episodes, seed=self.seed)
+        env.close()
+        log = self.run_dir / "evaluations.json"
+        if log.is_file():  # a resumed run keeps its history and its best score
+            self.history = json.loads(log.read_text())
+            for h in self.history:
+                self._is_best(h["success_rate"], h["spl"])
+
+    def _is_best(self, sr: float, spl: float) -> bool:
+        if (sr, spl) > (self.best_success_rate, self.best_spl):
+            self.best_success_rate, self.best_spl = sr, spl
+            return True
+        return False
+
+    def evaluate_now(self) -> dict[str, Any]:
+        from sb3_infonav.evaluation import ModelPolicy, evaluate
+
+        result = evaluate(
+            self.env_id,
+            self._tasks,  # type: ignore[arg-type]
+            ModelPolicy(self.model, deterministic=self.deterministic),
+            env_kwargs=self.env_kwargs,
+            seed=self.seed,
+            progress=False,
+        )
+        s = result.summary
+        row = {"timesteps": int(self.num_timesteps), "success_rate": s["sr"], "spl": s["spl"]}
+        for key, name in (("sr", "success_rate"), ("spl", "spl"), ("sr_long", "success_rate_long"), ("spl_long", "spl_long")):
+            if s.get(key) is not None:
+                self.logger.record(f"eval/{name}", s[key])
+        if self._is_best(row["success_rate"], row["spl"]):
+            self.model.save(self.run_dir / "best_model.zip")
+            row["best"] = True
+        self.history.append(row)
+        (self.run_dir / "evaluations.json").write_text(json.dumps(self.history, indent=1))
+        if self.verbose:
+            print(f"Eval at {self.num_timesteps} steps: SR {row['success_rate']:.3f} SPL {row['spl']:.3f}")
+        return row
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.eval_freq == 0:
+            self.evaluate_now()
+        return True
+
+    def _on_training_end(self) -> None:
+        if not self.history or self.history[-1]["timesteps"] != self.num_timesteps:
+            self.evaluate_now()

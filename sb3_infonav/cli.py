@@ -13,6 +13,7 @@ import sys
 
 #: subcommand -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
+    "train": ("sb3_infonav.cli_train", "train a navigation agent from a zoo YAML config"),
     "evaluate": ("sb3_infonav.cli_evaluate", "evaluate a model or a reference policy: Table I, Fig. 3, maps, videos"),
     "zoo": ("sb3_infonav.zoo", "run rl_zoo3 train/enjoy with infonav_a2c registered"),
 }

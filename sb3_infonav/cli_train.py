@@ -1,0 +1,248 @@
+"""``sb3-infonav train``: train from an rl-zoo-style YAML file into a self-contained run directory.
+
+A run directory holds everything needed to rerun or resume the experiment::
+
+    RUN/config.yml          the resolved hyperparameters and command-line settings
+    RUN/tb/                 tensorboard logs (every loss term, eval/success_rate, eval/spl)
+    RUN/checkpoints/        periodic checkpoints
+    RUN/best_model.zip      the best model by validation SR (the paper's model selection)
+    RUN/evaluations.json    the validation metrics of every evaluation
+    RUN/final_model.zip     the model at the end (or at Ctrl-C; ``--resume RUN`` continues from it)
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sb3_infonav._data import zoo_configs_dir
+
+DEFAULT_CONFIG = "infonav_a2c.yml"
+DEFAULT_ENV = "InfoNav/SynthHouse-v0"
+#: keys of a zoo section that are not algorithm kwargs
+ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "env_kwargs", "eval_env_kwargs", "callback", "normalize", "env_wrapper")
+
+
+def resolve_config_path(config: str | None) -> Path:
+    """A YAML file given by path, or by name among the shipped ``zoo_configs/``."""
+    name = config or DEFAULT_CONFIG
+    path = Path(name)
+    if path.is_file():
+        return path
+    shipped = zoo_configs_dir() / path.name
+    if shipped.is_file():
+        return shipped
+    known = sorted(p.name for p in zoo_configs_dir().glob("*.yml"))
+    raise FileNotFoundError(f"config {name} not found (neither a file nor a shipped zoo config; shipped: {known})")
+
+
+def load_section(path: Path, env_id: str) -> dict[str, Any]:
+    """The hyperparameters of ``env_id`` in an rl-zoo YAML file."""
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise ValueError(f"{path} is not valid YAML: {e}") from None
+    if env_id not in data:
+        raise ValueError(f"{path} has no section for env {env_id!r}; it has {sorted(data)}")
+    return dict(data[env_id])
+
+
+def parse_policy_kwargs(value: Any) -> dict[str, Any]:
+    """rl-zoo writes ``policy_kwargs`` as a Python expression string, e.g. ``"dict(latent_dim=256)"``."""
+    if value is None:
+        return {}
+    if isinstance(value, dict):
+        return value
+    import torch
+
+    try:
+        out = eval(str(value), {"__builtins__": {}}, {"dict": dict, "nn": torch.nn, "th": torch, "True": True, "False": False})
+    except Exception as e:  # a config error: name the value
+        raise ValueError(f"policy_kwargs {value!r} is not a valid expression: {e}") from None
+    if not isinstance(out, dict):
+        raise ValueError(f"policy_kwargs must evaluate to a dict, got {type(out).__name__}")
+    return out
+
+
+def make_callbacks(spec: Any) -> list[Any]:
+    """Instantiate rl-zoo ``callback`` entries: a dotted class path, or ``{path: kwargs}``, or a list of them."""
+    if not spec:
+        return []
+    out = []
+    for entry in spec if isinstance(spec, list) else [spec]:
+        name, kwargs = (entry, {}) if isinstance(entry, str) else next(iter(entry.items()))
+        module, _, cls = name.rpartition(".")
+        try:
+            out.append(getattr(importlib.import_module(module), cls)(**(kwargs or {})))
+        except (ImportError, AttributeError) as e:
+            raise ValueError(f"callback {name!r} cannot be imported: {e}") from None
+    return out
+
+
+def resolve(args: argparse.Namespace) -> dict[str, Any]:
+    """The resolved run configuration: YAML section plus command-line overrides."""
+    path = resolve_config_path(args.config)
+    section = load_section(path, args.env)
+    run = {
+        "env": args.env,
+        "algo": args.algo,
+        "config_file": str(path),
+        "seed": args.seed,
+        "device": args.device,
+        "n_timesteps": int(args.timesteps if args.timesteps is not None else section.get("n_timesteps", 100_000)),
+        "n_envs": int(args.n_envs if args.n_envs is not None else section.get("n_envs", 1)),
+        "vec_env": args.vec_env,
+        "eval_freq": args.eval_freq,
+        "eval_episodes": args.eval_episodes,
+        "checkpoint_freq": args.checkpoint_freq,
+        "hyperparams": section,
+    }
+    return run
+
+
+def build_env(run: dict[str, Any]) -> Any:
+    """The training VecEnv of a resolved run (split train unless the config says otherwise)."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    import sb3_infonav  # noqa: F401  (env ids)
+
+    env_kwargs = {"split": "train", **(run["hyperparams"].get("env_kwargs") or {})}
+    vec_cls = SubprocVecEnv if run["vec_env"] == "subproc" and run["n_envs"] > 1 else DummyVecEnv
+    return make_vec_env(run["env"], n_envs=run["n_envs"], seed=run["seed"], env_kwargs=env_kwargs, vec_env_cls=vec_cls)
+
+
+def algo_class(name: str) -> Any:
+    from sb3_infonav.evaluation import ALGOS
+
+    if name not in ALGOS:
+        raise ValueError(f"unknown --algo {name!r}; expected one of {sorted(ALGOS)}")
+    module, cls = ALGOS[name]
+    return getattr(importlib.import_module(module), cls)
+
+
+def build_model(run: dict[str, Any], env: Any, out: Path) -> Any:
+    hp = run["hyperparams"]
+    kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
+    kwargs["policy_kwargs"] = parse_policy_kwargs(kwargs.get("policy_kwargs"))
+    return algo_class(run["algo"])(
+        hp.get("policy", "MultiInputPolicy"),
+        env,
+        seed=run["seed"],
+        device=run["device"],
+        tensorboard_log=str(out / "tb"),
+        verbose=0,
+        **kwargs,
+    )
+
+
+def build_callbacks(run: dict[str, Any], out: Path) -> list[Any]:
+    """The config's callbacks, checkpoints, and validation evaluation with best-model selection."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    from sb3_infonav.callbacks import NavEvalCallback
+
+    hp = run["hyperparams"]
+    callbacks = make_callbacks(hp.get("callback"))
+    every = max(1, run["checkpoint_freq"] // run["n_envs"])
+    callbacks.append(CheckpointCallback(every, str(out / "checkpoints"), name_prefix="model"))
+    if run["eval_freq"] > 0:
+        env_kwargs = {**(hp.get("env_kwargs") or {}), "split": "val", **(hp.get("eval_env_kwargs") or {})}
+        callbacks.append(
+            NavEvalCallback(
+                run["env"],
+                env_kwargs,
+                n_episodes=run["eval_episodes"],
+                eval_freq=max(1, run["eval_freq"] // run["n_envs"]),
+                run_dir=out,
+                seed=run["seed"],
+            )
+        )
+    return callbacks
+
+
+def default_run_dir(env_id: str, algo: str) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{re.sub(r'[^A-Za-z0-9]+', '_', env_id).strip('_')}_{algo}_{stamp}"
+
+
+def train(args: argparse.Namespace) -> int:
+    if args.resume:
+        out = Path(args.resume)
+        cfg = out / "config.yml"
+        if not cfg.is_file():
+            raise SystemExit(f"--resume {out}: no config.yml there (is it a run directory of `sb3-infonav train`?)")
+        run = yaml.safe_load(cfg.read_text())
+        if args.timesteps is not None:
+            run["n_timesteps"] = int(args.timesteps)
+        saved = out / "final_model.zip"
+        if not saved.is_file():
+            raise SystemExit(f"--resume {out}: no final_model.zip to resume from")
+        env = build_env(run)
+        model = algo_class(run["algo"]).load(saved, env=env, device=run["device"], tensorboard_log=str(out / "tb"))
+        remaining = run["n_timesteps"] - model.num_timesteps
+        if remaining <= 0:
+            print(f"{out}: already trained for {model.num_timesteps} of {run['n_timesteps']} steps")
+            return 0
+        reset = False
+    else:
+        run = resolve(args)
+        out = Path(args.out) if args.out else default_run_dir(run["env"], run["algo"])
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.yml").write_text(yaml.safe_dump(run, sort_keys=False))
+        env = build_env(run)
+        model = build_model(run, env, out)
+        remaining, reset = run["n_timesteps"], True
+    callbacks = build_callbacks(run, out)
+    print(f"Training {run['algo']} on {run['env']} for {remaining} steps ({run['n_envs']} envs) -> {out}")
+    interrupted = False
+    try:
+        model.learn(
+            remaining, callback=callbacks, progress_bar=not args.no_progress, reset_num_timesteps=reset, tb_log_name="run"
+        )
+    except KeyboardInterrupt:
+        interrupted = True
+    model.save(out / "final_model.zip")
+    env.close()
+    summary = {"num_timesteps": int(model.num_timesteps), "interrupted": interrupted}
+    best = next((c for c in callbacks if hasattr(c, "best_success_rate")), None)
+    if best is not None:
+        summary["best_val_success_rate"] = best.best_success_rate
+    (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
+    if interrupted:
+        print(f"Interrupted at {model.num_timesteps} steps; saved {out / 'final_model.zip'}.")
+        print(f"Resume with: sb3-infonav train --resume {out}")
+        return 130
+    print(f"Done: {out / 'final_model.zip'}" + (f" (best validation SR {best.best_success_rate:.3f})" if best else ""))
+    return 0
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="train a navigation agent from a zoo YAML config",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--env", default=DEFAULT_ENV, help=f"env id (default {DEFAULT_ENV})")
+    p.add_argument("--config", default=None, help=f"zoo YAML file, or the name of a shipped one (default {DEFAULT_CONFIG})")
+    p.add_argument("--algo", default="infonav_a2c", help="algorithm: infonav_a2c (default), a2c, ppo, recurrent_ppo")
+    p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: n_timesteps of the config)")
+    p.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: n_envs of the config)")
+    p.add_argument("--vec-env", choices=["dummy", "subproc"], default="dummy", help="VecEnv class (default dummy)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="run directory (default runs/<env>_<algo>_<time>)")
+    p.add_argument("--resume", default=None, metavar="DIR", help="continue an interrupted run directory")
+    p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between validation evaluations (0: none)")
+    p.add_argument("--eval-episodes", type=int, default=100, help="validation episodes per evaluation")
+    p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=train)
