@@ -15,6 +15,7 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("sb3_infonav.cli_train", "train a navigation agent from a zoo YAML config"),
     "evaluate": ("sb3_infonav.cli_evaluate", "evaluate a model or a reference policy: Table I, Fig. 3, maps, videos"),
+    "convert": ("sb3_infonav.cli_convert", "convert a dataset on disk (AVD) into scene caches"),
     "zoo": ("sb3_infonav.zoo", "run rl_zoo3 train/enjoy with infonav_a2c registered"),
 }
 
