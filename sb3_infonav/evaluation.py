@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing as mp
 import os
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
@@ -685,6 +686,9 @@ def evaluate(
         partial(_worker_env, env_id, {**kwargs, "tasks": [tasks[j].to_dict() for j in sl]}) for sl in slices
     ]
     set_random_seed(seed)
+    if len(fns) > 1 and (start_method or "forkserver") == "forkserver" and "forkserver" in mp.get_all_start_methods():
+        # workers fork from a server that has imported SB3 (torch) and the env once, instead of each importing them
+        mp.set_forkserver_preload(["stable_baselines3.common.vec_env.subproc_vec_env", "sb3_infonav.evaluation"])
     vec = DummyVecEnv(fns) if len(fns) == 1 else SubprocVecEnv(fns, start_method=start_method)
     results: list[EpisodeResult | None] = [None] * len(tasks)
     try:
@@ -713,7 +717,8 @@ def evaluate(
                     rec = recorders[i]
                     if rec is None:
                         continue
-                    rec.step(int(actions[i]), float(rewards[i]), infos[i])
+                    # DummyVecEnv buffers rewards as float32, SubprocVecEnv stacks float64: round alike
+                    rec.step(int(actions[i]), float(np.float32(rewards[i])), infos[i])
                     if dones[i]:
                         results[rec.index] = rec.finish()
                         bar.update(1)

@@ -1,0 +1,447 @@
+"""Evaluation: metric math, the reference policies, the episode loop, `sb3-infonav evaluate` and its files."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import cv2
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import sb3_infonav  # noqa: F401  (registers the env ids)
+from sb3_infonav import viz
+from sb3_infonav.cli import main
+from sb3_infonav.envs.graph_nav_env import save_tasks
+from sb3_infonav.evaluation import (
+    SPL,
+    EpisodeRecorder,
+    EpisodeResult,
+    EvalPolicy,
+    ModelPolicy,
+    OraclePolicy,
+    PathLength,
+    RandomPolicy,
+    Success,
+    assign_tasks,
+    evaluate,
+    make_env,
+    per_category,
+    per_distance,
+    replay_states,
+    sample_tasks,
+    summarize,
+)
+from sb3_infonav.scenes.scene_graph import FORWARD, ROTATE_CW, STOP
+
+ENV = "InfoNav/TestHouse-v0"
+RES = 36  # the smallest side SB3's NatureCNN accepts: keeps the test model fast
+
+
+def episode(
+    index: int = 0,
+    success: bool = True,
+    shortest: int = 5,
+    path: int = 5,
+    collisions: int = 0,
+    geo: float = 2.0,
+    euc: float = 2.0,
+    category: str = "kitchen",
+) -> EpisodeResult:
+    """A hand-made episode record; SPL computed the way the env and SPL measure do."""
+    spl = shortest / max(path, shortest) if success else 0.0
+    task = {"scene": "s", "start": 0, "goal_object": 1, "goal_class": "Fridge", "target_view": 1}
+    return EpisodeResult(index, task, category, shortest, geo, euc, success, spl, path, collisions, 0.0)
+
+
+def reset_info(shortest: int, geo: float = 1.0) -> dict:
+    task = {"scene": "s", "start": 0, "goal_object": 1, "goal_class": "Fridge", "target_view": 1}
+    return {
+        "task": task,
+        "scene_category": "kitchen",
+        "shortest_path_length": shortest,
+        "geodesic_distance": geo,
+        "euclidean_distance": geo,
+    }
+
+
+def step_info(geo: float, collided: bool = False, end: dict | None = None) -> dict:
+    return {"geodesic_distance": geo, "collided": collided, **(end or {})}
+
+
+# ---------------------------------------------------------------------------------------------- metric math
+def test_spl_counts_the_stop():
+    # l = 3 (two moves and the stop): stopping after exactly three actions is a perfect episode
+    rec = EpisodeRecorder(0, reset_info(3))
+    rec.step(FORWARD, 0.0, step_info(0.5))
+    rec.step(FORWARD, 0.0, step_info(0.0))
+    rec.step(STOP, 10.0, step_info(0.0, end={"is_success": True}))
+    r = rec.finish()
+    assert (r.success, r.path_length, r.spl) == (True, 3, 1.0)
+    # two extra actions (one into a wall): SPL = 3 / 5, one collision
+    rec = EpisodeRecorder(1, reset_info(3))
+    for geo, collided in ((1.0, True), (0.5, False), (0.5, False), (0.0, False)):
+        rec.step(FORWARD, 0.0, step_info(geo, collided))
+    rec.step(STOP, 10.0, step_info(0.0, end={"is_success": True}))
+    r = rec.finish()
+    assert (r.path_length, r.collisions) == (5, 1)
+    assert r.spl == pytest.approx(3 / 5)
+    # a wrong stop scores 0 whatever its length
+    rec = EpisodeRecorder(2, reset_info(3))
+    rec.step(STOP, 0.0, step_info(1.0, end={"is_success": False}))
+    r = rec.finish()
+    assert (r.success, r.spl, r.path_length, r.distance_to_goal) == (False, 0.0, 1, 1.0)
+
+
+def test_measures_are_named_objects():
+    assert {m.uuid for m in (Success, SPL, PathLength)} == {"success", "spl", "path_length"}
+    m = SPL()
+    m.reset_metric(reset_info(4))
+    for _ in range(7):
+        m.update_metric(FORWARD, step_info(0.0))
+    m.update_metric(STOP, step_info(0.0, end={"is_success": True}))
+    assert m.get_metric() == pytest.approx(4 / 8)
+
+
+def test_summary_long_subset_p_and_cr():
+    eps = [
+        episode(0, success=True, shortest=3, path=3, geo=1.0, euc=1.0),  # short, ratio 1 -> P
+        episode(1, success=True, shortest=5, path=10, geo=2.1, euc=2.0, collisions=2),  # long, ratio 1.05 -> P
+        episode(2, success=False, shortest=8, path=100, geo=2.2, euc=2.0, collisions=1),  # long, ratio 1.1 -> P (closed)
+        episode(3, success=False, shortest=4, path=2, geo=3.0, euc=2.0),  # short, ratio 1.5
+        episode(4, success=True, shortest=2, path=2, geo=0.0, euc=0.0),  # rotate-only task: 0/0 counts as straight
+    ]
+    s = summarize(eps)
+    assert s["n_episodes"] == 5 and s["n_long"] == 2
+    assert s["sr"] == pytest.approx(3 / 5)
+    assert s["spl"] == pytest.approx((1 + 0.5 + 0 + 0 + 1) / 5)
+    assert s["sr_long"] == pytest.approx(1 / 2)
+    assert s["spl_long"] == pytest.approx(0.5 / 2)
+    assert s["p"] == pytest.approx(4 / 5)
+    assert s["cr"] == pytest.approx(2 / 5)
+    assert math.isinf(episode(geo=1.0, euc=0.0).geodesic_ratio)
+    # no long task: its rates are None (null in JSON, "-" in the table), never 0
+    assert summarize(eps[:1])["sr_long"] is None
+
+
+def test_per_category_and_distance_bins():
+    eps = [
+        episode(0, success=True, geo=0.5, category="kitchen"),
+        episode(1, success=False, geo=0.9, category="bedroom"),
+        episode(2, success=True, shortest=5, path=10, geo=2.0, category="kitchen"),
+    ]
+    cats = per_category(eps)
+    assert list(cats) == ["bedroom", "kitchen"]
+    assert cats["kitchen"]["sr"] == 1.0 and cats["bedroom"]["sr"] == 0.0
+    bins = per_distance(eps, bin_width=1.0)
+    assert [(b["lo"], b["hi"], b["n"]) for b in bins] == [(0.0, 1.0, 2), (1.0, 2.0, 0), (2.0, 3.0, 1)]
+    assert bins[0]["sr"] == 0.5 and bins[1]["sr"] is None and bins[2]["spl"] == 0.5
+    with pytest.raises(ValueError, match="bin_width"):
+        per_distance(eps, 0.0)
+
+
+def test_assign_tasks_is_a_fixed_partition():
+    parts = assign_tasks(7, 3)
+    assert parts == [[0, 3, 6], [1, 4], [2, 5]]
+    assert assign_tasks(2, 4) == [[0], [1]]  # never an idle worker
+
+
+# ---------------------------------------------------------------------------------------------- episode loop
+@pytest.fixture(scope="module")
+def test_env():
+    return make_env(ENV, {"targets": "all"})
+
+
+@pytest.fixture(scope="module")
+def tasks(test_env):
+    return sample_tasks(test_env, 16, seed=3)
+
+
+def test_recorded_metrics_match_the_env_and_replay(test_env, tasks):
+    """The measures agree with the env's own end-of-episode info; replaying the actions finds the same collisions."""
+    env = gym.make(ENV, targets="all")
+    rng = np.random.default_rng(0)
+    for task in tasks[:8]:
+        _, info = env.reset(options={"task": task})
+        rec = EpisodeRecorder(0, info)
+        done = False
+        while not done:
+            a = int(rng.integers(7))
+            _, reward, term, trunc, info = env.step(a)
+            rec.step(a, reward, info)
+            done = term or trunc
+        r = rec.finish()
+        assert (r.success, r.path_length, r.collisions) == (info["is_success"], info["path_length"], info["collisions"])
+        assert r.spl == pytest.approx(info["spl"])
+        scene = test_env.scene_graph(task.scene)
+        states = replay_states(scene, task.start, r.actions)
+        moves = [a != STOP for a in r.actions]
+        stuck = sum(m and s0 == s1 for m, s0, s1 in zip(moves, states[:-1], states[1:]))
+        assert stuck == r.collisions
+        assert env.unwrapped._state == states[-1]
+
+
+def test_oracle_scores_one(tasks):
+    res = evaluate(ENV, tasks, OraclePolicy(), {"targets": "all"}, progress=False)
+    s = res.summary
+    assert s["n_episodes"] == len(tasks)
+    assert s["sr"] == 1.0 and s["spl"] == 1.0 and s["cr"] == 0.0
+    assert s["n_long"] > 0 and s["sr_long"] == 1.0 and s["spl_long"] == 1.0
+    assert [e.index for e in res.episodes] == list(range(len(tasks)))
+    assert all(e.task == t.to_dict() for e, t in zip(res.episodes, tasks))
+
+
+class _CountingRecurrentModel:
+    """Stands in for a recurrent SB3 model: its state counts steps and must be reset by episode_start."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        n = len(episode_start)
+        count = np.zeros(n, dtype=np.int64) if state is None else state.copy()
+        count[np.asarray(episode_start, dtype=bool)] = 0
+        count += 1
+        self.calls += 1
+        return np.where(count == 3, STOP, ROTATE_CW), count
+
+
+def test_model_loop_passes_state_and_episode_start(tasks):
+    model = _CountingRecurrentModel()
+    res = evaluate(ENV, tasks[:5], ModelPolicy(model), {"targets": "all"}, progress=False)
+    # without the episode_start reset every episode after the first would stop after one or two actions
+    assert [e.path_length for e in res.episodes] == [3] * 5
+    assert model.calls >= 3
+
+
+def test_random_policy_is_independent_of_worker_layout(tasks):
+    one = evaluate(ENV, tasks, RandomPolicy(seed=5), {"targets": "all"}, n_envs=1, progress=False)
+    two = evaluate(ENV, tasks, RandomPolicy(seed=5), {"targets": "all"}, n_envs=2, progress=False)
+    assert [e.to_dict() for e in one.episodes] == [e.to_dict() for e in two.episodes]
+    assert one.summary["sr"] < 0.5  # the floor row
+    other = evaluate(ENV, tasks, RandomPolicy(seed=6), {"targets": "all"}, progress=False)
+    assert [e.actions for e in other.episodes] != [e.actions for e in one.episodes]
+
+
+def test_policy_interface_is_abstract():
+    with pytest.raises(NotImplementedError):
+        EvalPolicy().act(None, None, np.ones(1, bool))
+
+
+# ---------------------------------------------------------------------------------------------- CLI
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory) -> Path:
+    """A plain SB3 A2C MultiInputPolicy trained for a few hundred steps on TestHouse at 36 px."""
+    import torch
+    from stable_baselines3 import A2C
+
+    torch.set_num_threads(1)  # the test machine's cores are shared; more threads only contend
+    env = gym.make(ENV, resolution=RES, targets="all")
+    model = A2C(
+        "MultiInputPolicy",
+        env,
+        n_steps=8,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"features_extractor_kwargs": {"cnn_output_dim": 16}, "net_arch": [32]},
+    )
+    model.learn(200)
+    path = tmp_path_factory.mktemp("model") / "tiny.zip"
+    model.save(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def task_file(tmp_path_factory, test_env) -> Path:
+    return save_tasks(sample_tasks(test_env, 10, seed=11), tmp_path_factory.mktemp("tasks") / "tasks.json")
+
+
+def _png(path: str | Path) -> tuple[int, int]:
+    img = cv2.imread(str(path))
+    assert img is not None, f"{path} does not decode"
+    return img.shape[1], img.shape[0]
+
+
+def test_cli_oracle_writes_json_pngs_and_video(tmp_path, capsys):
+    out = tmp_path / "eval"
+    rc = main(
+        [
+            "evaluate",
+            "--policy",
+            "oracle",
+            "--env",
+            ENV,
+            "--targets",
+            "all",
+            "--episodes",
+            "12",
+            "--out",
+            str(out),
+            "--video",
+            "1",
+            "--maps",
+            "2",
+            "--baselines",
+            "--seed",
+            "1",
+        ]
+    )
+    assert rc == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["schema"] == "sb3-infonav/evaluation/v1" and doc["label"] == "oracle"
+    assert set(doc["summary"]) >= {"sr", "spl", "sr_long", "spl_long", "p", "cr", "n_episodes"}
+    assert doc["summary"]["sr"] == 1.0 and doc["summary"]["spl"] == 1.0
+    assert list(doc["per_category"]) == ["kitchen"]
+    assert sum(b["n"] for b in doc["per_distance"]) == 12
+    assert len(doc["episodes"]) == 12 and doc["config"]["n_tasks"] == 12
+    assert doc["baselines"]["random"]["summary"]["n_episodes"] == 12
+    printed = capsys.readouterr().out
+    assert "SR L≥5" in printed and "oracle" in printed and "random" in printed
+
+    assert _png(doc["files"]["distance_plot"]) == viz.DISTANCE_PLOT_SIZE
+    assert len(doc["files"]["maps"]) == 2  # the oracle never fails: two successes
+    for p in doc["files"]["maps"]:
+        assert _png(p) == viz.MAP_PANEL_SIZE
+    assert _png(doc["files"]["trajectories"]) == viz.trajectory_grid_size(2, 0)
+    (video,) = doc["files"]["videos"]
+    cap = cv2.VideoCapture(video)
+    ok, frame = cap.read()
+    assert ok and (frame.shape[1], frame.shape[0]) == viz.video_frame_size()
+    # one frame per state plus the held last frame
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == doc["episodes"][0]["path_length"] + 1 + 4
+    # the written task list replays the same episodes
+    again = tmp_path / "again"
+    main(
+        [
+            "evaluate",
+            "--policy",
+            "oracle",
+            "--env",
+            ENV,
+            "--targets",
+            "all",
+            "--tasks",
+            doc["files"]["tasks"],
+            "--out",
+            str(again),
+            "--maps",
+            "0",
+        ]
+    )
+    assert json.loads((again / "metrics.json").read_text())["episodes"] == doc["episodes"]
+
+
+def test_cli_random_has_failures_on_the_map(tmp_path):
+    out = tmp_path / "eval"
+    main(
+        [
+            "evaluate",
+            "--policy",
+            "random",
+            "--env",
+            ENV,
+            "--targets",
+            "all",
+            "--episodes",
+            "8",
+            "--out",
+            str(out),
+            "--maps",
+            "1",
+        ]
+    )
+    doc = json.loads((out / "metrics.json").read_text())
+    n_succ = sum(e["success"] for e in doc["episodes"])
+    assert n_succ < 8
+    assert _png(doc["files"]["trajectories"]) == viz.trajectory_grid_size(min(n_succ, 1), 1)
+
+
+def test_cli_model_is_deterministic_on_a_task_list(tiny_model, task_file, tmp_path):
+    """Same model and tasks give the same numbers twice, with one process and with two (sampled actions, seeded)."""
+    runs = {}
+    for name, n_envs in (("a", 1), ("b", 1), ("c", 2), ("d", 2)):
+        out = tmp_path / name
+        assert (
+            main(
+                [
+                    "evaluate",
+                    str(tiny_model),
+                    "--env",
+                    ENV,
+                    "--targets",
+                    "all",
+                    "--tasks",
+                    str(task_file),
+                    "--n-envs",
+                    str(n_envs),
+                    "--out",
+                    str(out),
+                    "--maps",
+                    "1",
+                    "--device",
+                    "cpu",
+                ]
+            )
+            == 0
+        )
+        runs[name] = json.loads((out / "metrics.json").read_text())
+    a = runs["a"]
+    assert a["label"] == "tiny" and a["config"]["algo"] == "a2c" and a["config"]["env_kwargs"]["resolution"] == RES
+    assert a["summary"]["n_episodes"] == 10
+    for x, y in (("a", "b"), ("c", "d")):
+        assert runs[x]["summary"] == runs[y]["summary"]
+        assert runs[x]["episodes"] == runs[y]["episodes"]
+    assert _png(a["files"]["distance_plot"]) == viz.DISTANCE_PLOT_SIZE
+
+
+def test_cli_deterministic_model_matches_across_workers(tiny_model, task_file, tmp_path):
+    docs = []
+    for n_envs in (1, 2):
+        out = tmp_path / f"n{n_envs}"
+        main(
+            [
+                "evaluate",
+                str(tiny_model),
+                "--env",
+                ENV,
+                "--targets",
+                "all",
+                "--tasks",
+                str(task_file),
+                "--deterministic",
+                "--n-envs",
+                str(n_envs),
+                "--out",
+                str(out),
+                "--maps",
+                "0",
+                "--algo",
+                "a2c",
+            ]
+        )
+        docs.append(json.loads((out / "metrics.json").read_text()))
+    assert docs[0]["episodes"] == docs[1]["episodes"]
+
+
+# ---------------------------------------------------------------------------------------------- errors
+def test_cli_errors_name_the_input(tmp_path, tiny_model):
+    def error(*argv: str) -> str:
+        with pytest.raises(SystemExit) as e:
+            main(["evaluate", *argv, "--out", str(tmp_path / "x")])
+        return str(e.value)
+
+    assert "MODEL.zip" in error("--env", ENV)
+    missing = tmp_path / "nope.zip"
+    assert str(missing) in error(str(missing), "--env", ENV)
+    assert "InfoNav/NoSuchHouse-v0" in error("--policy", "oracle", "--env", "InfoNav/NoSuchHouse-v0")
+    assert "--resolution" in error(str(tiny_model), "--env", ENV, "--resolution", "40")
+    bad = tmp_path / "bad.json"
+    good = {"scene": "testhouse", "start": 0, "goal_object": 1, "goal_class": "Fridge", "target_view": 5}
+    bad.write_text(json.dumps([{**good, "scene": "attic"}, {**good, "start": 10**6}, {"scene": "testhouse"}]))
+    msg = error("--policy", "oracle", "--env", ENV, "--tasks", str(bad))
+    assert str(bad) in msg and "3 bad entries" in msg
+    assert "entry 0" in msg and "attic" in msg and "entry 1" in msg and "entry 2" in msg
+    (tmp_path / "broken.json").write_text("{not json")
+    assert "not valid JSON" in error("--policy", "oracle", "--env", ENV, "--tasks", str(tmp_path / "broken.json"))
