@@ -66,9 +66,29 @@ def make_dataset_env(
     return GraphNavEnv(load_scenes(dataset, data_dir), split=split, **kwargs)
 
 
-def make_synthhouse_env(**kwargs: Any) -> GraphNavEnv:
-    """The embedded default dataset. Until the SynthHouse generator lands it is the test scene."""
-    return make_test_env(**kwargs)
+def make_synthhouse_env(
+    split: str = "train",
+    targets: str = "known",
+    tasks: Any = "default",
+    data_dir: str | os.PathLike[str] | None = None,
+    **kwargs: Any,
+) -> GraphNavEnv:
+    """The embedded default dataset, SynthHouse, generated into the cache on first use.
+
+    :param split: ``train``, ``val`` or ``test`` houses
+    :param targets: ``known`` or ``novel`` goal classes (``envs/synthhouse.json``), or ``all``
+    :param tasks: ``"default"`` replays the committed evaluation list of a val/test split and samples
+        on train; None always samples; a path or a sequence replays that list
+    :param data_dir: a generated SynthHouse directory (``sb3-infonav synth generate --out``); the cache when None
+    """
+    # imported here: the generator is not needed to import the package
+    from sb3_infonav.scenes.synthhouse.dataset import EVAL_SPLITS, TARGETS, definition, load_dataset, load_default_tasks
+
+    if isinstance(tasks, str) and tasks == "default":
+        tasks = load_default_tasks(split, targets, data_dir) if split in EVAL_SPLITS and targets in TARGETS else None
+    kwargs.setdefault("goal_classes", definition()["goal_classes"])
+    scenes = load_dataset(data_dir, split=split, modality=kwargs.get("modality", "rgb"))
+    return GraphNavEnv(scenes, split=split, targets=targets, tasks=tasks, **kwargs)
 
 
 ENV_IDS = {

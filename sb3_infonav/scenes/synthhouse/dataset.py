@@ -1,0 +1,382 @@
+"""The default SynthHouse dataset: which houses, where they are cached, and its evaluation tasks.
+
+The houses, their splits and goal classes are defined by ``envs/synthhouse.json``. The dataset
+is generated on first use into ``data_root()/synthhouse/<version>`` (``SB3_INFONAV_DATA`` or the
+user cache directory) and reused after. Generation is safe when several processes start at once
+(SubprocVecEnv workers): one takes a lock and builds the dataset under a temporary name, renames it
+when complete, and the others wait on the lock and then find it done.
+
+The default evaluation tasks of the val and test houses (known and novel targets) are committed as
+``envs/synthhouse_tasks_<split>_<targets>.json``. They name states of the generated houses, so they
+record the dataset version and are refused by a dataset of another version.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import shutil
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_infonav._data import PACKAGE_DATA, data_root, env_definition
+from sb3_infonav.envs.graph_nav_env import NavTask, load_tasks, save_tasks
+from sb3_infonav.envs.oracle import SceneOracle
+from sb3_infonav.scenes.scene_graph import SceneGraph
+from sb3_infonav.scenes.synthhouse.generator import GENERATOR_VERSION, SynthHouseConfig, make_house_scene
+
+DATASET = "synthhouse"
+MANIFEST = "manifest.json"
+EVAL_SPLITS = ("val", "test")
+TARGETS = ("known", "novel")
+
+
+@dataclass(frozen=True)
+class HouseSpec:
+    """One house of the dataset definition.
+
+    :param name: scene name, ``SynthHouse<number>`` (numbered like AI2-THOR's FloorPlans: kitchens 1-, living rooms 201-)
+    :param category: the category of its largest room
+    :param split: train, val or test
+    :param seed: the generator seed
+    """
+
+    name: str
+    category: str
+    split: str
+    seed: int
+
+
+def definition() -> dict[str, Any]:
+    """``envs/synthhouse.json``."""
+    return env_definition(DATASET)
+
+
+def house_specs(defn: dict[str, Any] | None = None) -> list[HouseSpec]:
+    """The houses of a dataset definition, in name order per category."""
+    defn = defn or definition()
+    specs = []
+    for category, offset in defn["categories"].items():
+        for i in range(1, int(defn["houses_per_category"]) + 1):
+            split = next((s for s, (lo, hi) in defn["splits"].items() if lo <= i <= hi), None)
+            if split is None:
+                raise ValueError(f"envs/{DATASET}.json: house {i} of {category} is in no split range of {defn['splits']}")
+            number = offset + i
+            specs.append(HouseSpec(f"SynthHouse{number}", category, split, int(defn["seed"]) * 10000 + number))
+    return specs
+
+
+#: The modalities of the dataset that ``modality="depth"`` or ``"semantic"`` asks for.
+ALL_MODALITIES = ("rgb", "depth", "semantic")
+
+
+def dataset_version(defn: dict[str, Any] | None = None, config: SynthHouseConfig | None = None) -> str:
+    """``v<generator version>-<digest of the houses and renderer settings>``.
+
+    The stored modalities are left out: they change the images kept, not the states, so a task list
+    serves every modality.
+    """
+    specs = [asdict(s) for s in house_specs(defn)]
+    settings = asdict(config or SynthHouseConfig())
+    settings.pop("modalities")
+    payload = json.dumps({"houses": specs, "config": settings}, sort_keys=True)
+    return f"v{GENERATOR_VERSION}-{hashlib.sha1(payload.encode()).hexdigest()[:8]}"
+
+
+def config_for(modality: str) -> SynthHouseConfig:
+    """The generator settings whose dataset has ``modality``: rgb alone, or all three modalities."""
+    if modality not in ALL_MODALITIES:
+        raise ValueError(f"modality must be one of {ALL_MODALITIES}, got {modality!r}")
+    return SynthHouseConfig() if modality == "rgb" else SynthHouseConfig(modalities=ALL_MODALITIES)
+
+
+def default_dataset_dir(config: SynthHouseConfig | None = None) -> Path:
+    """``data_root()/synthhouse/<version>``, with a suffix naming the modalities when they are more than rgb."""
+    config = config or SynthHouseConfig()
+    suffix = "" if tuple(config.modalities) == ("rgb",) else "-" + "-".join(config.modalities)
+    return data_root() / DATASET / (dataset_version(config=config) + suffix)
+
+
+def read_manifest(root: str | os.PathLike[str]) -> dict[str, Any] | None:
+    """The manifest of a complete dataset directory, or None when there is none (yet)."""
+    f = Path(root) / MANIFEST
+    if not f.is_file():
+        return None
+    return json.loads(f.read_text())
+
+
+@contextlib.contextmanager
+def _file_lock(path: Path) -> Iterator[None]:
+    """An exclusive lock between processes (POSIX ``flock``); a no-op where fcntl is missing."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        yield
+        return
+    with open(path, "a+") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+def _build_house(args: tuple[HouseSpec, SynthHouseConfig, str]) -> tuple[str, int]:
+    spec, config, out = args
+    scene = make_house_scene(spec.seed, spec.category, name=spec.name, split=spec.split, config=config)
+    scene.save(Path(out) / spec.name, source=f"SynthHouse generator v{GENERATOR_VERSION}, seed {spec.seed}")
+    return spec.name, scene.num_states
+
+
+def directory_size(path: str | os.PathLike[str]) -> int:
+    """Bytes of all files under ``path``."""
+    return sum(f.stat().st_size for f in Path(path).rglob("*") if f.is_file())
+
+
+def generate_dataset(
+    out: str | os.PathLike[str] | None = None,
+    specs: Sequence[HouseSpec] | None = None,
+    config: SynthHouseConfig | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+    force: bool = False,
+) -> Path:
+    """Generate the dataset (or reuse a complete one) and return its directory.
+
+    :param out: the dataset directory; :func:`default_dataset_dir` when None
+    :param specs: the houses; those of ``envs/synthhouse.json`` when None
+    :param config: generator and renderer constants
+    :param workers: processes rendering houses in parallel; ``min(4, cpu count)`` when None
+    :param progress: show a progress bar
+    :param force: regenerate even if a complete dataset is there
+    """
+    from tqdm.auto import tqdm
+
+    config = config or SynthHouseConfig()
+    specs = list(specs) if specs is not None else house_specs()
+    out = Path(out) if out is not None else default_dataset_dir(config)
+    if read_manifest(out) is not None and not force:
+        return out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with _file_lock(out.parent / f".{out.name}.lock"):
+        if read_manifest(out) is not None and not force:
+            return out  # another process built it while this one waited
+        tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
+        try:
+            start = time.perf_counter()
+            jobs = [(s, config, str(tmp)) for s in specs]
+            workers = min(4, os.cpu_count() or 1) if workers is None else max(1, int(workers))
+            states: dict[str, int] = {}
+            bar = tqdm(total=len(jobs), desc="SynthHouse", unit="house", disable=not progress)
+            if workers == 1 or len(jobs) == 1:
+                results: Iterator[tuple[str, int]] = map(_build_house, jobs)
+                pool = None
+            else:
+                import multiprocessing as mp
+
+                # spawn, not fork: the parent may hold torch's thread pools
+                pool = mp.get_context("spawn").Pool(workers)
+                results = pool.imap_unordered(_build_house, jobs)
+            try:
+                for name, n in results:
+                    states[name] = n
+                    bar.update(1)
+            finally:
+                bar.close()
+                if pool is not None:
+                    pool.close()
+                    pool.join()
+            manifest = {
+                "dataset": DATASET,
+                "generator_version": GENERATOR_VERSION,
+                "dataset_version": dataset_version(config=config) if specs == house_specs() else "custom",
+                "config": asdict(config),
+                "houses": [dict(asdict(s), num_states=states[s.name]) for s in specs],
+                "generation_seconds": round(time.perf_counter() - start, 2),
+                "bytes": directory_size(tmp),
+            }
+            (tmp / MANIFEST).write_text(json.dumps(manifest, indent=1))
+            if out.exists():
+                old = out.parent / f".{out.name}.old-{os.getpid()}"
+                out.rename(old)
+                tmp.rename(out)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                tmp.rename(out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    return out
+
+
+def load_dataset(
+    data_dir: str | os.PathLike[str] | None = None,
+    split: str | None = None,
+    modality: str = "rgb",
+    generate: bool = True,
+    progress: bool = True,
+) -> list[SceneGraph]:
+    """Open the houses of a generated dataset, generating the default one first if needed.
+
+    :param data_dir: a dataset directory (with ``manifest.json``); the default cache when None
+    :param split: open only the houses of this split
+    :param modality: the modality needed: with ``depth`` or ``semantic`` the default cache is the dataset of all three
+    :param generate: generate a missing dataset (into ``data_dir`` or the default cache)
+    """
+    config = config_for(modality)
+    root = Path(data_dir) if data_dir is not None else default_dataset_dir(config)
+    manifest = read_manifest(root)
+    if manifest is None:
+        if not generate:
+            raise FileNotFoundError(f"{root} holds no SynthHouse dataset (no {MANIFEST}); run `sb3-infonav synth generate`")
+        generate_dataset(root, config=config, progress=progress)
+        manifest = read_manifest(root)
+        assert manifest is not None
+    if modality not in manifest["config"]["modalities"]:
+        raise ValueError(
+            f"{root} has modalities {manifest['config']['modalities']}, not {modality!r}; "
+            f"generate one with it (`sb3-infonav synth generate --modalities rgb depth semantic --out DIR`)"
+        )
+    houses = [h for h in manifest["houses"] if split is None or h["split"] == split]
+    if not houses:
+        raise ValueError(
+            f"{root}: no house of split {split!r}; splits there: {sorted({h['split'] for h in manifest['houses']})}"
+        )
+    return [SceneGraph.load(root / h["name"]) for h in houses]
+
+
+# ---------------------------------------------------------------------- evaluation tasks
+def task_list_path(split: str, targets: str) -> Path:
+    """``envs/synthhouse_tasks_<split>_<targets>.json``."""
+    if split not in EVAL_SPLITS or targets not in TARGETS:
+        raise ValueError(
+            f"default task lists exist for split in {EVAL_SPLITS} and targets in {TARGETS}, got {split!r}, {targets!r}"
+        )
+    return PACKAGE_DATA / "envs" / f"{DATASET}_tasks_{split}_{targets}.json"
+
+
+def sample_eval_tasks(
+    scenes: Sequence[SceneGraph],
+    goal_classes: dict[str, dict[str, list[str]]],
+    targets: str,
+    n: int,
+    seed: int,
+    min_geodesic: float = 1.0,
+    max_geodesic: float = 5.0,
+) -> list[NavTask]:
+    """Evaluation tasks, balanced over scenes, with starts in a band of geodesic distance to the goal.
+
+    The band keeps out the trivial tasks a uniform start would give (a start already next to
+    the goal), so the lists are at least as hard as the authors' AI2-THOR lists.
+
+    :param goal_classes: ``{category: {"known": [...], "novel": [...]}}``
+    :param targets: ``"known"`` or ``"novel"``
+    :param n: number of tasks
+    :param seed: sampling seed
+    :param min_geodesic: metres from the start to the nearest goal location, at least
+    :param max_geodesic: and at most
+    """
+    rng = np.random.default_rng(seed)
+    pools = []
+    for scene in scenes:
+        allowed = set(goal_classes.get(scene.category, {}).get(targets, []))
+        by_class: dict[str, list[tuple[int, int]]] = {}
+        for obj in scene.objects:
+            if obj.name in allowed:
+                by_class.setdefault(obj.name, []).extend((obj.id, int(tv)) for tv in scene.target_views(obj.id))
+        if by_class:
+            pools.append((scene, SceneOracle(scene), by_class))
+    if not pools:
+        raise ValueError(f"no scene among {[s.name for s in scenes]} has a target view of a {targets} goal class")
+    tasks: list[NavTask] = []
+    tries = 0
+    while len(tasks) < n:
+        tries += 1
+        if tries > 50 * n:
+            raise RuntimeError(f"could not sample {n} tasks with starts {min_geodesic}-{max_geodesic} m from the goal")
+        scene, oracle, by_class = pools[len(tasks) % len(pools)]
+        classes = sorted(by_class)
+        cls = classes[rng.integers(len(classes))]
+        obj, tv = by_class[cls][rng.integers(len(by_class[cls]))]
+        field = oracle.field(obj, tv, scene.success_distance)
+        geo = field.geodesic[np.asarray(scene.location)[field.starts]]
+        starts = field.starts[(geo >= min_geodesic) & (geo <= max_geodesic)]
+        if not len(starts):
+            continue
+        tasks.append(NavTask(scene.name, int(starts[rng.integers(len(starts))]), obj, cls, tv))
+    return tasks
+
+
+def make_default_task_lists(
+    scenes: Sequence[SceneGraph], defn: dict[str, Any] | None = None
+) -> dict[tuple[str, str], list[NavTask]]:
+    """The default evaluation task lists of the val and test houses, from the dataset definition."""
+    defn = defn or definition()
+    params = defn.get("tasks", {})
+    lists = {}
+    for k, split in enumerate(EVAL_SPLITS):
+        chosen = [s for s in scenes if s.split == split]
+        for j, targets in enumerate(TARGETS):
+            lists[(split, targets)] = sample_eval_tasks(
+                chosen,
+                defn["goal_classes"],
+                targets,
+                int(params.get("per_list", 250)),
+                seed=int(defn["seed"]) + 10 * k + j,
+                min_geodesic=float(params.get("min_geodesic", 1.0)),
+                max_geodesic=float(params.get("max_geodesic", 5.0)),
+            )
+    return lists
+
+
+def write_default_task_lists(scenes: Sequence[SceneGraph], directory: str | os.PathLike[str] | None = None) -> list[Path]:
+    """Write the default task lists (into ``envs/`` unless ``directory`` is given)."""
+    paths = []
+    for (split, targets), tasks in make_default_task_lists(scenes).items():
+        path = task_list_path(split, targets)
+        if directory is not None:
+            path = Path(directory) / path.name
+        paths.append(
+            save_tasks(
+                tasks,
+                path,
+                dataset=DATASET,
+                split=split,
+                targets=targets,
+                generator_version=GENERATOR_VERSION,
+                dataset_version=dataset_version(),
+            )
+        )
+    return paths
+
+
+def load_default_tasks(split: str, targets: str, dataset_dir: str | os.PathLike[str] | None = None) -> list[NavTask]:
+    """A committed default task list, after checking that it was made for this generator and dataset.
+
+    :param dataset_dir: the dataset the tasks will run on; its manifest's version must match the list's
+    :raises ValueError: when the list was made by another generator version or for another dataset
+    """
+    path = task_list_path(split, targets)
+    if not path.is_file():
+        raise FileNotFoundError(f"default task list {path} is missing; create it with `sb3-infonav synth tasks`")
+    data = json.loads(path.read_text())
+    hint = "regenerate the lists with `sb3-infonav synth tasks`, or pass tasks=None to sample tasks"
+    if data.get("generator_version") != GENERATOR_VERSION:
+        raise ValueError(
+            f"{path} was made by SynthHouse generator version {data.get('generator_version')!r}, "
+            f"this is version {GENERATOR_VERSION!r}; {hint}"
+        )
+    manifest = read_manifest(dataset_dir) if dataset_dir is not None else None
+    expected = manifest["dataset_version"] if manifest is not None else dataset_version()
+    if data.get("dataset_version") != expected:
+        raise ValueError(f"{path} was made for dataset {data.get('dataset_version')!r}, the dataset is {expected!r}; {hint}")
+    return load_tasks(data["tasks"])
