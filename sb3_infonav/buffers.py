@@ -1,0 +1,129 @@
+"""Rollout buffer that stores the oracle labels with each transition, and images as uint8."""
+
+from __future__ import annotations
+
+from collections.abc import Generator, Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import DictRolloutBuffer
+from stable_baselines3.common.type_aliases import TensorDict
+from stable_baselines3.common.vec_env import VecNormalize
+
+ORACLE_KEYS = ("oracle_action", "oracle_next_view")
+
+
+class InfoNavRolloutBufferSamples(NamedTuple):
+    observations: TensorDict
+    actions: th.Tensor
+    old_values: th.Tensor
+    old_log_prob: th.Tensor
+    advantages: th.Tensor
+    returns: th.Tensor
+    oracle_actions: th.Tensor  # a^gt_t, long, -1 where the oracle has no label
+    oracle_next_views: th.Tensor  # x^gt_{t+1}, uint8, laid out like the observation's view_0
+
+
+class InfoNavRolloutBuffer(DictRolloutBuffer):
+    """A :class:`~stable_baselines3.common.buffers.DictRolloutBuffer` that also stores, for each transition, the
+    oracle action a^gt_t and the oracle next view x^gt_{t+1} of the state the action was taken in.
+
+    Observations are kept in their space's dtype (uint8 images; older SB3 releases stored every key as float32,
+    4x the memory), and the next view as uint8 in the observation's layout: the step infos are channel-last as
+    the env writes them, while SB3's VecTransposeImage makes the observations channel-first.
+
+    :param buffer_size: steps per env in a rollout
+    :param observation_space: Dict observation space with a ``view_0`` image
+    :param action_space: action space
+    :param device: PyTorch device
+    :param gae_lambda: GAE lambda (1.0: the n-step returns of the paper)
+    :param gamma: discount factor
+    :param n_envs: number of parallel envs
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Dict,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        gae_lambda: float = 1,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+    ) -> None:
+        if not isinstance(observation_space, spaces.Dict) or "view_0" not in observation_space.spaces:
+            raise ValueError(
+                f"InfoNavRolloutBuffer needs a Dict observation space with a view_0 image, got {observation_space}"
+            )
+        self.view_shape = tuple(observation_space["view_0"].shape)  # type: ignore[arg-type]
+        c, h, w = self.view_shape
+        self._channel_last_shape = (h, w, c)
+        super().__init__(
+            buffer_size, observation_space, action_space, device, gae_lambda=gae_lambda, gamma=gamma, n_envs=n_envs
+        )
+
+    def reset(self) -> None:
+        super().reset()
+        for key, obs in self.observations.items():
+            dtype = self.observation_space[key].dtype
+            if obs.dtype != dtype:  # SB3 < 2.4 allocated float32 for every key
+                self.observations[key] = np.zeros(obs.shape, dtype=dtype)
+        self.oracle_actions = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
+        self.oracle_next_views = np.zeros((self.buffer_size, self.n_envs, *self.view_shape), dtype=np.uint8)
+
+    def add(self, *args: Any, infos: Sequence[dict[str, Any]] | None = None, **kwargs: Any) -> None:
+        """Store a transition and, from the step infos, the oracle labels of the state it was taken in.
+
+        :param args: as for :meth:`DictRolloutBuffer.add` (obs, action, reward, episode_start, value, log_prob)
+        :param infos: the infos of the step; an env whose info lacks the labels leaves a^gt_t = -1 (masked)
+        :param kwargs: as for :meth:`DictRolloutBuffer.add`
+        """
+        if infos is not None:
+            for i, info in enumerate(infos):
+                label = info.get("oracle_action")
+                self.oracle_actions[self.pos, i] = -1 if label is None else int(label)
+                view = info.get("oracle_next_view")
+                if view is not None:
+                    np.copyto(self.oracle_next_views[self.pos, i], self._as_observation_layout(np.asarray(view)))
+        super().add(*args, **kwargs)
+
+    def _as_observation_layout(self, view: np.ndarray) -> np.ndarray:
+        # infos are channel-last (the env contract); a view of the exact stored shape is taken as it is,
+        # which only matters for images with H == W == C
+        if view.shape == self._channel_last_shape:
+            return view.transpose(2, 0, 1)
+        if view.shape == self.view_shape:
+            return view
+        raise ValueError(
+            f"info['oracle_next_view'] has shape {view.shape}; expected {self._channel_last_shape} (channel-last, like the env's "
+            f"view_0) or {self.view_shape} (like the stored observations)"
+        )
+
+    def get(self, batch_size: int | None = None) -> Generator[InfoNavRolloutBufferSamples, None, None]:  # type: ignore[override]
+        if not self.generator_ready:  # the base generator flattens its own arrays on its first step
+            self.oracle_actions = self.swap_and_flatten(self.oracle_actions)
+            self.oracle_next_views = self.swap_and_flatten(self.oracle_next_views)
+        yield from super().get(batch_size)  # type: ignore[misc]
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> InfoNavRolloutBufferSamples:  # type: ignore[override]
+        return InfoNavRolloutBufferSamples(
+            *super()._get_samples(batch_inds, env),
+            oracle_actions=self.to_torch(self.oracle_actions[batch_inds].flatten()),
+            oracle_next_views=self.to_torch(self.oracle_next_views[batch_inds]),
+        )
+
+    @property
+    def bytes_per_transition(self) -> float:
+        """Memory of the stored arrays divided by the number of transitions a rollout holds."""
+        return rollout_bytes_per_transition(self)
+
+
+def rollout_bytes_per_transition(buffer: Any) -> float:
+    """Bytes of all numpy arrays a rollout buffer holds, per transition (works for SB3's buffers too)."""
+    total = 0
+    for value in vars(buffer).values():
+        arrays = value.values() if isinstance(value, dict) else [value]
+        total += sum(a.nbytes for a in arrays if isinstance(a, np.ndarray))
+    return total / (buffer.buffer_size * buffer.n_envs)

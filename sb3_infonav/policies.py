@@ -1,0 +1,308 @@
+"""Policies: the regularized navigation model (:class:`InfoNavPolicy`) and the TD-A3C baseline (:class:`TDA3CPolicy`).
+
+Both are SB3 ``ActorCriticPolicy`` subclasses over the same encoder f (:class:`~sb3_infonav.torch_layers.InfoNavExtractor`),
+so plain SB3 algorithms can train them too. Besides SB3's interface each has :meth:`evaluate_labelled`, the one
+training-time pass that :class:`~sb3_infonav.infonav_a2c.InfoNavA2C` needs for its loss.
+
+The Table I ablations are kwargs of :class:`InfoNavPolicy` (see :data:`ABLATIONS`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.preprocessing import preprocess_obs
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+from sb3_infonav.torch_layers import Imagination, ImaginationModule, InfoNavExtractor, TargetDrivenModule
+
+# policy kwargs of the Table I rows that change the network (the others change loss weights, see infonav_a2c.TABLE_I)
+ABLATIONS: dict[str, dict[str, Any]] = {
+    "Ours": {},
+    "Ours-FroView": {"posterior_input": "front"},
+    "Ours-NoGen": {"generator": "deterministic"},
+    "Ours-VallinaGen": {"prior": "standard_normal"},
+}
+
+
+@dataclass
+class LabelledEvaluation:
+    """One training-time pass over a labelled batch.
+
+    :param values: v(x_t, g), shape (N, 1)
+    :param log_prob: log pi(a_t | x_t, g) of the actions taken
+    :param entropy: entropy of the action distribution
+    :param logits: action logits (for the cross-entropy to a^gt_t)
+    :param imagination: the imagination module's outputs; None for a policy without one
+    :param target_state: f(x^gt_{t+1}), from the same pass of f as the observation; None when not needed
+    """
+
+    values: th.Tensor
+    log_prob: th.Tensor
+    entropy: th.Tensor
+    logits: th.Tensor
+    imagination: Imagination | None = None
+    target_state: th.Tensor | None = None
+
+
+class _SharedEncoderPolicy(ActorCriticPolicy):
+    """An actor-critic over one :class:`InfoNavExtractor`, shared by the actor and the critic (encode once)."""
+
+    features_extractor: InfoNavExtractor
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        n_views: int,
+        encoder: str | Mapping[str, Any] = "light",
+        state_dim: int = 512,
+        controller_arch: Sequence[int] = (1024, 512, 256),
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[InfoNavExtractor] = InfoNavExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if not isinstance(action_space, spaces.Discrete):
+            raise TypeError(f"{type(self).__name__} needs a Discrete action space (the paper's 7 actions), got {action_space}")
+        if kwargs.pop("share_features_extractor", True) is not True:
+            raise ValueError(f"{type(self).__name__} shares f between actor and critic (the paper's shared layers)")
+        kwargs.pop("net_arch", None)  # the architecture is given by controller_arch
+        self.encoder, self.state_dim, self.controller_arch = encoder, state_dim, tuple(controller_arch)
+        features_extractor_kwargs = {
+            **(features_extractor_kwargs or {}),
+            "encoder": encoder,
+            "state_dim": state_dim,
+            "n_views": n_views,
+        }
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            activation_fn=activation_fn,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            share_features_extractor=True,
+            **kwargs,
+        )
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.pop("net_arch", None)
+        data.update(encoder=self.encoder, state_dim=self.state_dim, controller_arch=self.controller_arch)
+        return data
+
+    def _preprocess_image(self, images: th.Tensor) -> th.Tensor:
+        """An image batch stored like the observations (uint8, channel-first) as f reads it."""
+        return images.float() / 255.0 if self.normalize_images else images.float()
+
+    def _evaluate(self, latent: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+        logits = self.action_net(latent)
+        distribution = self.action_dist.proba_distribution(action_logits=logits)
+        return self.value_net(latent), distribution.log_prob(actions), distribution.entropy(), logits
+
+
+class InfoNavPolicy(_SharedEncoderPolicy):
+    """The regularized navigation model of Wu et al. (RA-L 2021) as an SB3 actor-critic policy.
+
+    f encodes the four views and the target (one batched pass); the imagination module infers z ~ q(z | x_t, g),
+    generates s_{t+1} ~ p(s_{t+1} | z), and the controller maps [f(x_t), s_{t+1}, a_{t-1}] to the action logits and
+    the value. Acting needs only the observation; ``deterministic=True`` takes z as the posterior mean.
+
+    :param observation_space: GraphNavEnv's Dict space (images channel-first, as SB3 feeds them)
+    :param action_space: Discrete(7)
+    :param lr_schedule: learning rate schedule
+    :param encoder: f: ``"light"`` (4 spectral-norm convs 16-32-64-128, for 64x64 on a CPU), ``"paper"``
+        (the authors' sizes, for 300x300), or a dict of :class:`~sb3_infonav.torch_layers.SpectralConvEncoder` kwargs
+    :param state_dim: size of the states f(x) and s_{t+1} (512 in the paper)
+    :param latent_dim: size of z (512 in the paper)
+    :param controller_arch: hidden widths of the controller (1024, 512, 256 in the paper)
+    :param posterior_input: ``"views"`` (all four views with the target) or ``"front"`` (Ours-FroView)
+    :param generator: ``"stochastic"`` or ``"deterministic"`` (Ours-NoGen: no latent, no KL)
+    :param prior: ``"conditional"`` p(z | f(x_t), a^gt_t) or ``"standard_normal"`` (Ours-VallinaGen)
+    :param activation_fn: activation of the MLPs (f uses LeakyReLU(0.1) in its convolutions)
+    :param features_extractor_class: the extractor holding f
+    :param features_extractor_kwargs: more kwargs for it
+    :param kwargs: the remaining :class:`~stable_baselines3.common.policies.ActorCriticPolicy` kwargs
+        (``ortho_init``, ``normalize_images``, ``optimizer_class``, ``optimizer_kwargs``, ...)
+    """
+
+    mlp_extractor: ImaginationModule
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        encoder: str | Mapping[str, Any] = "light",
+        state_dim: int = 512,
+        latent_dim: int = 512,
+        controller_arch: Sequence[int] = (1024, 512, 256),
+        posterior_input: str = "views",
+        generator: str = "stochastic",
+        prior: str = "conditional",
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[InfoNavExtractor] = InfoNavExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if posterior_input not in ("views", "front"):
+            raise ValueError(f"posterior_input must be 'views' or 'front' (Ours-FroView), got {posterior_input!r}")
+        self.latent_dim, self.posterior_input, self.generator, self.prior = latent_dim, posterior_input, generator, prior
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            n_views=1 if posterior_input == "front" else 4,  # Ours-FroView encodes only what it reads
+            encoder=encoder,
+            state_dim=state_dim,
+            controller_arch=controller_arch,
+            activation_fn=activation_fn,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            **kwargs,
+        )
+
+    def _build_mlp_extractor(self) -> None:
+        self.mlp_extractor = ImaginationModule(
+            self.features_extractor,
+            int(self.action_space.n),  # type: ignore[attr-defined]
+            latent_dim=self.latent_dim,
+            controller_arch=self.controller_arch,
+            generator=self.generator,
+            prior=self.prior,
+            activation_fn=self.activation_fn,
+        )
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            latent_dim=self.latent_dim, posterior_input=self.posterior_input, generator=self.generator, prior=self.prior
+        )
+        return data
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        # as ActorCriticPolicy.forward, but the latent z follows `deterministic` too
+        latent, _ = self.mlp_extractor(self.extract_features(obs), deterministic=deterministic)
+        distribution = self._get_action_dist_from_latent(latent)
+        actions = distribution.get_actions(deterministic=deterministic)
+        return actions.reshape((-1, *self.action_space.shape)), self.value_net(latent), distribution.log_prob(actions)  # type: ignore[misc]
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        latent = self.mlp_extractor.forward_actor(self.extract_features(observation), deterministic=deterministic)
+        return self._get_action_dist_from_latent(latent).get_actions(deterministic=deterministic)
+
+    def evaluate_labelled(
+        self,
+        obs: PyTorchObs,
+        actions: th.Tensor,
+        oracle_actions: th.Tensor,
+        oracle_next_views: th.Tensor | None = None,
+        detach_target: bool = True,
+    ) -> LabelledEvaluation:
+        """The training pass: values, log-probabilities, logits, the imagination with the prior, and f(x^gt_{t+1}).
+
+        f runs once over the views, the target and the oracle next views together.
+
+        :param obs: observations as stored in the rollout buffer
+        :param actions: actions taken (long, shape (N,))
+        :param oracle_actions: a^gt_t (long, -1 where the oracle has none)
+        :param oracle_next_views: x^gt_{t+1} stored like ``view_0`` (uint8, channel-first); None skips f(x^gt_{t+1})
+        :param detach_target: stop the gradient at f(x^gt_{t+1}), so that the reconstruction moves s_{t+1}
+            towards the state of the true next view and not f towards the generated state
+        """
+        preprocessed = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
+        extra = None if oracle_next_views is None else self._preprocess_image(oracle_next_views)
+        features, target_state = self.features_extractor.encode(preprocessed, extra)  # type: ignore[arg-type]
+        if target_state is not None and detach_target:
+            target_state = target_state.detach()
+        imagination = self.mlp_extractor.imagine(features, oracle_actions=oracle_actions)
+        values, log_prob, entropy, logits = self._evaluate(imagination.latent, actions)
+        return LabelledEvaluation(values, log_prob, entropy, logits, imagination, target_state)
+
+
+class TDA3CPolicy(_SharedEncoderPolicy):
+    """The TD-A3C / TD-A3C(BC) baseline (Zhu et al. 2017 as adapted in the paper): the same f, fusion, previous
+    action and controller as :class:`InfoNavPolicy`, without the imagination module. A plain SB3 policy: SB3's own
+    A2C/PPO train it as they train any policy.
+
+    :param observation_space: GraphNavEnv's Dict space (images channel-first)
+    :param action_space: Discrete(7)
+    :param lr_schedule: learning rate schedule
+    :param encoder: f, as for :class:`InfoNavPolicy`
+    :param state_dim: size of the states
+    :param controller_arch: hidden widths of the controller
+    :param n_views: views read (4)
+    :param activation_fn: activation of the MLPs
+    :param features_extractor_class: the extractor holding f
+    :param features_extractor_kwargs: more kwargs for it
+    :param kwargs: the remaining ActorCriticPolicy kwargs
+    """
+
+    mlp_extractor: TargetDrivenModule
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        encoder: str | Mapping[str, Any] = "light",
+        state_dim: int = 512,
+        controller_arch: Sequence[int] = (1024, 512, 256),
+        n_views: int = 4,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[InfoNavExtractor] = InfoNavExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        self.n_views = n_views
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            n_views=n_views,
+            encoder=encoder,
+            state_dim=state_dim,
+            controller_arch=controller_arch,
+            activation_fn=activation_fn,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            **kwargs,
+        )
+
+    def _build_mlp_extractor(self) -> None:
+        self.mlp_extractor = TargetDrivenModule(self.features_extractor, self.controller_arch, self.activation_fn)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(n_views=self.n_views)
+        return data
+
+    def evaluate_labelled(
+        self,
+        obs: PyTorchObs,
+        actions: th.Tensor,
+        oracle_actions: th.Tensor,
+        oracle_next_views: th.Tensor | None = None,
+        detach_target: bool = True,
+    ) -> LabelledEvaluation:
+        """Values, log-probabilities and logits of a labelled batch (no imagination: the oracle next view is unused).
+
+        :param obs: observations as stored in the rollout buffer
+        :param actions: actions taken (long, shape (N,))
+        :param oracle_actions: unused (the cross-entropy reads the logits)
+        :param oracle_next_views: unused
+        :param detach_target: unused
+        """
+        latent = self.mlp_extractor.forward_actor(self.extract_features(obs))  # type: ignore[arg-type]
+        return LabelledEvaluation(*self._evaluate(latent, actions))
+
+
+MultiInputPolicy = InfoNavPolicy

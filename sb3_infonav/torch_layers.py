@@ -1,0 +1,387 @@
+"""The networks of the regularized navigation model (paper Sec. III-C and Appendix "Network Architecture", Fig. 6).
+
+- f, :class:`SpectralConvEncoder`: image -> state, spectral norm on its strided convolutions, LeakyReLU(0.1).
+- :class:`InfoNavExtractor`: applies f to the views and the target (and, while training, the oracle next view)
+  in one batched pass, and one-hot encodes the previous action.
+- :class:`ImaginationModule`: the view/target fusion, the posterior q(z | x_t, g), the prior p(z | f(x_t), a^gt_t),
+  the generator p(s_{t+1} | z) and the controller [f(x_t), s_{t+1}, a_{t-1}] -> latent, from which the policy's
+  action and value heads read (the value from the controller's last hidden layer, as in the paper).
+- :class:`TargetDrivenModule`: the same fusion and controller without imagination (the TD-A3C baselines).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+from torch.nn.utils.parametrizations import spectral_norm
+
+VIEW_KEYS = ("view_0", "view_1", "view_2", "view_3")
+LOG_VAR_BOUNDS = (-20.0, 4.0)  # keeps exp(log-variance) finite; far outside anything a trained model uses
+
+# f's layer sizes. "paper": the authors' network.py for 300x300 images (six 5x5 stride-2 SpectralNorm convs
+# 3 -> 32 -> ... -> 1024, a 3x3 conv, Linear 1024 -> 1024 -> 512). "light": four stride-2 spectral-norm convs
+# 16-32-64-128 for 64x64 images; 3x3 kernels, as 5x5 ones cost this encoder 1.6x the training time on a CPU.
+ENCODERS: dict[str, dict[str, Any]] = {
+    "light": dict(channels=(16, 32, 64, 128), kernel_size=3, stride=2, padding=1, final_conv=0, hidden=()),
+    "paper": dict(channels=(32, 64, 128, 256, 512, 1024), kernel_size=5, stride=2, padding=1, final_conv=3, hidden=(1024,)),
+}
+
+
+def mlp(in_dim: int, widths: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU) -> nn.Sequential:
+    """Linear layers of the given widths, each followed by the activation (the authors' MLPs end in ReLU too)."""
+    layers: list[nn.Module] = []
+    for width in widths:
+        layers += [nn.Linear(in_dim, width), activation_fn()]
+        in_dim = width
+    return nn.Sequential(*layers)
+
+
+def gaussian_kl(mean_q: th.Tensor, log_var_q: th.Tensor, mean_p: th.Tensor, log_var_p: th.Tensor) -> th.Tensor:
+    """KL(q || p) of two diagonal Gaussians given by mean and log-variance, summed over the last dimension.
+
+    Closed form: 0.5 * sum(log var_p - log var_q + (var_q + (mean_q - mean_p)^2) / var_p - 1).
+    """
+    return 0.5 * (log_var_p - log_var_q + (log_var_q.exp() + (mean_q - mean_p).pow(2)) / log_var_p.exp() - 1.0).sum(-1)
+
+
+class SpectralConvEncoder(nn.Module):
+    """The state encoder f: strided spectral-norm convolutions with LeakyReLU(0.1), then linear layers with ReLU.
+
+    :param image_shape: channel-first image shape (C, H, W)
+    :param state_dim: size of the state f(x) (512 in the paper)
+    :param channels: output channels of the spectral-norm convolutions
+    :param kernel_size: their kernel size
+    :param stride: their stride
+    :param padding: their padding
+    :param final_conv: kernel of a last plain convolution (the authors' 3x3 conv), 0 for none
+    :param hidden: widths of linear layers between the flattened convolution output and the state
+    """
+
+    def __init__(
+        self,
+        image_shape: Sequence[int],
+        state_dim: int = 512,
+        channels: Sequence[int] = (16, 32, 64, 128),
+        kernel_size: int = 3,
+        stride: int = 2,
+        padding: int = 1,
+        final_conv: int = 0,
+        hidden: Sequence[int] = (),
+    ) -> None:
+        super().__init__()
+        c_in = int(image_shape[0])
+        convs: list[nn.Module] = []
+        for c_out in channels:
+            convs += [spectral_norm(nn.Conv2d(c_in, c_out, kernel_size, stride, padding)), nn.LeakyReLU(0.1)]
+            c_in = c_out
+        if final_conv:
+            # the authors leave their last convolution without spectral norm ("the first six layers")
+            convs.append(nn.Conv2d(c_in, c_in, final_conv))
+        convs.append(nn.Flatten())
+        self.convs = nn.Sequential(*convs)
+        with th.no_grad():
+            n_flat = self.convs(th.zeros(1, *image_shape)).shape[1]
+        self.head = mlp(n_flat, [*hidden, state_dim])
+        self.state_dim = state_dim
+
+    def forward(self, images: th.Tensor) -> th.Tensor:
+        return self.head(self.convs(images))
+
+
+def make_encoder(encoder: str | Mapping[str, Any], image_shape: Sequence[int], state_dim: int) -> SpectralConvEncoder:
+    """f from a preset name (``"light"``, ``"paper"``) or a dict of :class:`SpectralConvEncoder` kwargs."""
+    if isinstance(encoder, str):
+        if encoder not in ENCODERS:
+            raise ValueError(
+                f"encoder must be one of {sorted(ENCODERS)} or a dict of SpectralConvEncoder kwargs, got {encoder!r}"
+            )
+        encoder = ENCODERS[encoder]
+    return SpectralConvEncoder(image_shape, state_dim, **encoder)
+
+
+class InfoNavExtractor(BaseFeaturesExtractor):
+    """f over the views and the target in one batched pass, and the previous action one-hot.
+
+    The features are ``[f(view_0), ..., f(view_{n_views-1}), f(target), one_hot(prev_action)]`` concatenated;
+    :func:`split_features` cuts them back apart. :meth:`encode` also encodes extra images (the oracle next view
+    x^gt_{t+1} during training) in the same pass.
+
+    :param observation_space: the env's Dict space (channel-first images, as SB3's VecTransposeImage gives them)
+    :param encoder: ``"light"`` (default, 64x64 on a CPU), ``"paper"`` (the authors' sizes for 300x300),
+        or a dict of :class:`SpectralConvEncoder` kwargs
+    :param state_dim: size of each state f(x)
+    :param n_views: how many views the model reads: 4, or 1 for the front view only (Ours-FroView)
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        encoder: str | Mapping[str, Any] = "light",
+        state_dim: int = 512,
+        n_views: int = 4,
+    ) -> None:
+        if not isinstance(observation_space, spaces.Dict):
+            raise TypeError(f"InfoNavExtractor needs a Dict observation space, got {observation_space}")
+        if not 1 <= n_views <= len(VIEW_KEYS):
+            raise ValueError(f"n_views must be in 1..{len(VIEW_KEYS)}, got {n_views}")
+        self.view_keys = VIEW_KEYS[:n_views]
+        missing = [k for k in (*self.view_keys, "target", "prev_action") if k not in observation_space.spaces]
+        if missing:
+            raise KeyError(
+                f"the observation space lacks {missing}; GraphNavEnv observations have {[*VIEW_KEYS, 'target', 'prev_action']}"
+            )
+        view_space = observation_space["view_0"]
+        if not (is_image_space(view_space, check_channels=False) and is_image_space_channels_first(view_space)):  # type: ignore[arg-type]
+            raise ValueError(
+                f"view_0 must be a channel-first uint8 image space (SB3 transposes channel-last ones with VecTransposeImage), got {view_space}"
+            )
+        target_space, prev_space = observation_space["target"], observation_space["prev_action"]
+        if not isinstance(prev_space, spaces.Discrete):
+            raise TypeError(f"prev_action must be Discrete, got {prev_space}")
+        self.target_is_image = target_space.shape == view_space.shape
+        n_prev = int(prev_space.n)
+        super().__init__(observation_space, (n_views + 1) * state_dim + n_prev)
+        self.state_dim, self.n_views, self.n_prev = state_dim, n_views, n_prev
+        self.f = make_encoder(encoder, view_space.shape, state_dim)  # type: ignore[arg-type]
+        # target_mode="label" (TD-Semantic comparison): a one-hot goal class instead of an image
+        self.goal_embedding = None if self.target_is_image else mlp(int(target_space.shape[0]), [state_dim])  # type: ignore[index]
+
+    def encode(self, obs: dict[str, th.Tensor], extra_images: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor | None]:
+        """Features of preprocessed observations and, from the same pass of f, the states of ``extra_images``.
+
+        :param obs: preprocessed observations (images as floats in [0, 1], prev_action one-hot)
+        :param extra_images: preprocessed images encoded alongside, or None
+        :return: the features and f(extra_images) (None without extra images)
+        """
+        images = [obs[k] for k in self.view_keys]
+        if self.target_is_image:
+            images.append(obs["target"])
+        if extra_images is not None:
+            images.append(extra_images)
+        states = list(self.f(th.cat(images)).split(images[0].shape[0]))
+        extra = states.pop() if extra_images is not None else None
+        if self.goal_embedding is not None:
+            states.append(self.goal_embedding(obs["target"]))
+        prev = obs["prev_action"].reshape(-1, self.n_prev)
+        return th.cat([*states, prev], dim=1), extra
+
+    def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:  # type: ignore[override]
+        return self.encode(observations)[0]
+
+    @property
+    def layout(self) -> tuple[int, int, int]:
+        """(n_views, state_dim, n_prev): how :func:`split_features` cuts the features."""
+        return self.n_views, self.state_dim, self.n_prev
+
+
+def split_features(features: th.Tensor, layout: tuple[int, int, int]) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    """Cut :class:`InfoNavExtractor` features into the view states (N, n_views, state_dim), the goal state, the previous action."""
+    n, s, n_prev = layout
+    views, goal, prev = features.split([n * s, s, n_prev], dim=1)
+    return views.reshape(-1, n, s), goal, prev
+
+
+class ViewTargetFusion(nn.Module):
+    """Fig. 6(b): each view state concatenated with the goal state, a shared MLP, the results concatenated.
+
+    :param state_dim: size of a state
+    :param activation_fn: activation of the MLP
+    """
+
+    def __init__(self, state_dim: int, activation_fn: type[nn.Module] = nn.ReLU) -> None:
+        super().__init__()
+        self.net = mlp(2 * state_dim, [state_dim, state_dim], activation_fn)
+
+    def forward(self, views: th.Tensor, goal: th.Tensor) -> th.Tensor:
+        pairs = th.cat([views, goal.unsqueeze(1).expand_as(views)], dim=2)
+        return self.net(pairs).flatten(1)
+
+
+class DiagonalGaussian(nn.Module):
+    """An MLP to the mean and log-variance of a diagonal Gaussian.
+
+    :param in_dim: input size
+    :param hidden: hidden widths
+    :param latent_dim: size of the Gaussian
+    :param activation_fn: activation of the hidden layers
+    """
+
+    def __init__(self, in_dim: int, hidden: Sequence[int], latent_dim: int, activation_fn: type[nn.Module] = nn.ReLU) -> None:
+        super().__init__()
+        self.trunk = mlp(in_dim, hidden, activation_fn)
+        self.mean = nn.Linear(hidden[-1] if hidden else in_dim, latent_dim)
+        self.log_var = nn.Linear(hidden[-1] if hidden else in_dim, latent_dim)
+
+    def forward(self, x: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        h = self.trunk(x)
+        return self.mean(h), self.log_var(h).clamp(*LOG_VAR_BOUNDS)
+
+
+class Controller(nn.Module):
+    """[f(x_t), s_{t+1}, embedding of a_{t-1}] -> the latent read by the action and value heads.
+
+    :param state_dim: size of a state
+    :param n_prev: size of the one-hot previous action
+    :param arch: hidden widths (the paper: 1024, 512, 256)
+    :param activation_fn: activation
+    """
+
+    def __init__(self, state_dim: int, n_prev: int, arch: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU) -> None:
+        super().__init__()
+        self.prev_action_embedding = mlp(n_prev, [state_dim], activation_fn)
+        self.net = mlp(3 * state_dim, arch, activation_fn)
+        self.latent_dim = int(arch[-1])
+
+    def forward(self, front: th.Tensor, next_state: th.Tensor, prev_action: th.Tensor) -> th.Tensor:
+        return self.net(th.cat([front, next_state, self.prev_action_embedding(prev_action)], dim=1))
+
+
+@dataclass
+class Imagination:
+    """What the imagination module computes for a batch.
+
+    :param latent: controller output, read by the action and value heads
+    :param next_state: the generated next state s_{t+1} the controller acted on
+    :param posterior: (mean, log-variance) of q(z | x_t, g); None without a latent (Ours-NoGen)
+    :param prior: (mean, log-variance) of the prior, when oracle actions were given (zeros for N(0, I))
+    :param prior_next_state: s_{t+1} generated from a sample of the conditional prior, when oracle actions were given
+    """
+
+    latent: th.Tensor
+    next_state: th.Tensor
+    posterior: tuple[th.Tensor, th.Tensor] | None = None
+    prior: tuple[th.Tensor, th.Tensor] | None = None
+    prior_next_state: th.Tensor | None = None
+
+
+class ImaginationModule(nn.Module):
+    """The part of the model between f and the action/value heads (paper Sec. III-C, Fig. 6), used as SB3's mlp_extractor.
+
+    :param extractor: the features extractor whose features this module reads (for their layout)
+    :param n_actions: number of actions (one-hot size of a^gt_t for the prior)
+    :param latent_dim: size of z (512 in the paper)
+    :param controller_arch: hidden widths of the controller
+    :param generator: ``"stochastic"`` (z ~ q, s_{t+1} ~ p(s_{t+1} | z)) or ``"deterministic"``
+        (Ours-NoGen: s_{t+1} predicted from the fused view/target states, no latent, no KL)
+    :param prior: ``"conditional"`` (p(z | f(x_t), a^gt_t)) or ``"standard_normal"`` (Ours-VallinaGen: p(z) = N(0, I))
+    :param activation_fn: activation of the MLPs
+    """
+
+    def __init__(
+        self,
+        extractor: InfoNavExtractor,
+        n_actions: int,
+        latent_dim: int = 512,
+        controller_arch: Sequence[int] = (1024, 512, 256),
+        generator: str = "stochastic",
+        prior: str = "conditional",
+        activation_fn: type[nn.Module] = nn.ReLU,
+    ) -> None:
+        super().__init__()
+        if generator not in ("stochastic", "deterministic"):
+            raise ValueError(f"generator must be 'stochastic' or 'deterministic' (Ours-NoGen), got {generator!r}")
+        if prior not in ("conditional", "standard_normal"):
+            raise ValueError(f"prior must be 'conditional' or 'standard_normal' (Ours-VallinaGen), got {prior!r}")
+        if generator == "deterministic" and prior != "conditional":
+            raise ValueError("prior='standard_normal' needs a latent; generator='deterministic' (Ours-NoGen) has none")
+        s, fused_dim = extractor.state_dim, extractor.n_views * extractor.state_dim
+        self.layout = extractor.layout
+        self.n_actions, self.stochastic, self.conditional_prior = n_actions, generator == "stochastic", prior == "conditional"
+        self.fusion = ViewTargetFusion(s, activation_fn)
+        self.posterior: DiagonalGaussian | None = None
+        self.prior: DiagonalGaussian | None = None
+        if self.stochastic:
+            # q(z | x_t, g): the fused states 4s -> 2s -> s -> (mean, log-variance) (authors: 2048 -> 1024 -> 512 -> 512)
+            self.posterior = DiagonalGaussian(fused_dim, [2 * s, s], latent_dim, activation_fn)
+            if self.conditional_prior:
+                # p(z | f(x_t), a^gt_t): the front-view state and the one-hot oracle action (Fig. 6(c))
+                self.prior = DiagonalGaussian(s + n_actions, [s, s], latent_dim, activation_fn)
+            # p(s_{t+1} | z), shared by posterior and prior samples
+            self.generator = mlp(latent_dim, [s, s], activation_fn)
+        else:
+            self.generator = mlp(fused_dim, [2 * s, s, s], activation_fn)
+        self.controller = Controller(s, extractor.n_prev, controller_arch, activation_fn)
+        self.latent_dim_pi = self.latent_dim_vf = self.controller.latent_dim
+
+    def imagine(
+        self, features: th.Tensor, oracle_actions: th.Tensor | None = None, deterministic: bool = False
+    ) -> Imagination:
+        """Posterior, generated next state and controller latent; with oracle actions also the prior and its generation.
+
+        :param features: output of :class:`InfoNavExtractor`
+        :param oracle_actions: a^gt_t (long, -1 where unknown) during training, None when acting
+        :param deterministic: take z as the posterior mean instead of a sample (test time)
+        """
+        views, goal, prev = split_features(features, self.layout)
+        front = views[:, 0]
+        fused = self.fusion(views, goal)
+        if self.posterior is None:
+            next_state = self.generator(fused)
+            return Imagination(self.controller(front, next_state, prev), next_state)
+        mean, log_var = self.posterior(fused)
+        z = mean if deterministic else mean + (0.5 * log_var).exp() * th.randn_like(mean)
+        prior = prior_next_state = None
+        if oracle_actions is None:
+            next_state = self.generator(z)
+        elif self.prior is None:
+            prior = (th.zeros_like(mean), th.zeros_like(log_var))
+            next_state = self.generator(z)
+        else:
+            one_hot = nn.functional.one_hot(oracle_actions.clamp(min=0), self.n_actions).to(front.dtype)
+            prior = self.prior(th.cat([front, one_hot], dim=1))
+            z_prior = prior[0] + (0.5 * prior[1]).exp() * th.randn_like(prior[0])
+            # one generator pass for the posterior and the prior sample
+            next_state, prior_next_state = self.generator(th.cat([z, z_prior])).split(z.shape[0])
+        return Imagination(self.controller(front, next_state, prev), next_state, (mean, log_var), prior, prior_next_state)
+
+    def forward(self, features: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
+        latent = self.imagine(features, deterministic=deterministic).latent
+        return latent, latent
+
+    def forward_actor(self, features: th.Tensor, deterministic: bool = False) -> th.Tensor:
+        return self.imagine(features, deterministic=deterministic).latent
+
+    def forward_critic(self, features: th.Tensor, deterministic: bool = False) -> th.Tensor:
+        return self.imagine(features, deterministic=deterministic).latent
+
+
+class TargetDrivenModule(nn.Module):
+    """The TD-A3C baselines' mlp_extractor: the same fusion and controller, with a deterministic joint state of the
+    views and the target in place of the imagined next state (no generator, no latent, no reconstruction target).
+
+    :param extractor: the features extractor whose features this module reads
+    :param controller_arch: hidden widths of the controller
+    :param activation_fn: activation of the MLPs
+    """
+
+    def __init__(
+        self,
+        extractor: InfoNavExtractor,
+        controller_arch: Sequence[int] = (1024, 512, 256),
+        activation_fn: type[nn.Module] = nn.ReLU,
+    ) -> None:
+        super().__init__()
+        s = extractor.state_dim
+        self.layout = extractor.layout
+        self.fusion = ViewTargetFusion(s, activation_fn)
+        self.joint = mlp(extractor.n_views * s, [2 * s, s], activation_fn)
+        self.controller = Controller(s, extractor.n_prev, controller_arch, activation_fn)
+        self.latent_dim_pi = self.latent_dim_vf = self.controller.latent_dim
+
+    def forward_actor(self, features: th.Tensor) -> th.Tensor:
+        views, goal, prev = split_features(features, self.layout)
+        return self.controller(views[:, 0], self.joint(self.fusion(views, goal)), prev)
+
+    def forward_critic(self, features: th.Tensor) -> th.Tensor:
+        return self.forward_actor(features)
+
+    def forward(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        latent = self.forward_actor(features)
+        return latent, latent
