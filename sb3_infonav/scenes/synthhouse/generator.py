@@ -70,7 +70,7 @@ class SynthHouseConfig:
     camera_height: float = 1.0
     wall_height: float = 2.5
     visibility_distance: float = 1.5
-    min_visible_fraction: float = 0.005
+    min_visible_fraction: float = 0.015
     success_distance: float = 0.5
     keep_probability: float = 0.85
     modalities: tuple[str, ...] = ("rgb",)
@@ -203,7 +203,8 @@ def _object_parts(
     lateral_m = cls.footprint[0] * step
     depth_m = cls.footprint[1] * step
     scale = float(rng.uniform(0.92, 1.08))
-    tint = rng.uniform(0.9, 1.1, size=3)
+    # a brighter or darker instance, hardly a different hue: the class stays recognisable by colour
+    tint = rng.uniform(0.88, 1.12) * rng.uniform(0.97, 1.03, size=3)
     parts = cls.parts_for(category)
     base = min(p.z[0] for p in parts)
     boxes = []

@@ -50,7 +50,8 @@ def _default_state(scene: SceneGraph) -> int:
 
 
 def _target(scene: SceneGraph, state: int, goal: str | None) -> tuple[int, int] | None:
-    """(object id, target view) of a goal object: the view nearest to the object, preferring one not seen from ``state``."""
+    """(object id, target view) of a goal object, preferring one not seen from ``state``; of its target
+    views the one nearest to 1 m from the object (close enough to fill the image, far enough to show it whole)."""
     from sb3_infonav._data import env_definition
 
     classes = [goal] if goal else []
@@ -69,7 +70,7 @@ def _target(scene: SceneGraph, state: int, goal: str | None) -> tuple[int, int] 
     tvs = scene.target_views(obj.id)
     pos = np.asarray(scene.positions)[np.asarray(scene.location)[tvs]]
     if obj.position is not None:
-        tv = int(tvs[np.argmin(np.linalg.norm(pos - np.asarray(obj.position), axis=1))])
+        tv = int(tvs[np.argmin(np.abs(np.linalg.norm(pos - np.asarray(obj.position), axis=1) - 1.0))])
     else:
         tv = int(tvs[len(tvs) // 2])
     return obj.id, tv
@@ -104,30 +105,18 @@ def render_png(scene: SceneGraph, out: Path, state: int | None = None, goal: str
     rects = scene.meta.get("object_rects", {})
     cmap = plt.get_cmap("tab20")
     classes = scene.object_classes()
+    labels: dict[tuple[float, float], list[str]] = {}  # an appliance on a counter shares its cell: one label
     for obj in scene.objects:
         colour = cmap(classes.index(obj.name) % 20)
         if str(obj.id) in rects:
             r0, r1, c0, c1 = rects[str(obj.id)]
-            ax.add_patch(
-                Rectangle(
-                    ((c0 - 0.5) * step, (r0 - 0.5) * step),
-                    (c1 - c0) * step,
-                    (r1 - r0) * step,
-                    facecolor=colour,
-                    edgecolor="k",
-                    lw=0.5,
-                    alpha=0.85,
-                )
-            )
+            xy = ((c0 - 0.5) * step, (r0 - 0.5) * step)
+            ax.add_patch(Rectangle(xy, (c1 - c0) * step, (r1 - r0) * step, fc=colour, ec="k", lw=0.5, alpha=0.85))
         if obj.position is not None:
-            ax.annotate(
-                obj.name,
-                obj.position,
-                fontsize=6.5,
-                ha="center",
-                va="center",
-                bbox={"boxstyle": "round,pad=0.1", "fc": "white", "alpha": 0.7, "lw": 0},
-            )
+            labels.setdefault(tuple(obj.position), []).append(obj.name)
+    box = {"boxstyle": "round,pad=0.1", "fc": "white", "alpha": 0.7, "lw": 0}
+    for xy, names in labels.items():
+        ax.annotate("\n".join(names), xy, fontsize=6.5, ha="center", va="center", bbox=box)
     here = pos[int(scene.location[state])]
     h = np.deg2rad(float(scene.heading[state]))
     ax.annotate(
