@@ -104,7 +104,7 @@ def print_table(results: list[Any], title: str) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=title, title_justify="left")
+    table = Table()
     for col in ("Model", "Episodes", "SR", "SPL", "SR L≥5", "SPL L≥5", "P", "CR"):
         table.add_column(col, justify="left" if col == "Model" else "right")
 
@@ -128,8 +128,11 @@ def print_table(results: list[Any], title: str) -> None:
             for c, s in cats.items():
                 row(f"  {c}", s, "dim")
     console = Console()
+    # titles on their own line: a rich title wider than its table wraps
+    console.print(f"[bold]{title}[/bold]")
     console.print(table)
-    bins = Table(title=f"{results[0].label}: SR / SPL (%) by start geodesic distance (Fig. 3)", title_justify="left")
+    console.print(f"{results[0].label}: SR / SPL (%) by start geodesic distance (Fig. 3)")
+    bins = Table()
     bins.add_column("Geodesic (m)")
     bins.add_column("Episodes", justify="right")
     bins.add_column("SR", justify="right")

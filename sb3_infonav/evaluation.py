@@ -14,12 +14,13 @@ results are put back in task order, so the same model and tasks give the same nu
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import multiprocessing as mp
 import os
 import zipfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
@@ -469,6 +470,9 @@ class EvalPolicy:
     #: row name in the tables
     label = "policy"
 
+    def reset(self) -> None:
+        """Forget everything of a previous evaluation."""
+
     def start_episode(self, env_index: int, task_index: int) -> None:
         """Env ``env_index`` starts the task at position ``task_index`` of the task list."""
 
@@ -500,6 +504,9 @@ class RandomPolicy(EvalPolicy):
         self.seed, self.n_actions = int(seed), int(n_actions)
         self._rngs: dict[int, np.random.Generator] = {}
 
+    def reset(self) -> None:
+        self._rngs.clear()
+
     def start_episode(self, env_index: int, task_index: int) -> None:
         self._rngs[env_index] = np.random.default_rng([self.seed, task_index])
 
@@ -518,6 +525,9 @@ class ModelPolicy(EvalPolicy):
     def __init__(self, model: Any, deterministic: bool = False, label: str = "model") -> None:
         self.model, self.deterministic, self.label = model, deterministic, label
         self._state: Any = None
+
+    def reset(self) -> None:
+        self._state = None  # a recurrent state left by an earlier evaluation
 
     def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
         # non-recurrent policies ignore state and episode_start and hand the state back unchanged
@@ -675,8 +685,6 @@ def evaluate(
     :param measures: measure classes to record
     """
     from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-    from tqdm.auto import tqdm
 
     if not tasks:
         raise ValueError("the task list is empty")
@@ -685,7 +693,57 @@ def evaluate(
     fns: list[Callable[[], gym.Env]] = [
         partial(_worker_env, env_id, {**kwargs, "tasks": [tasks[j].to_dict() for j in sl]}) for sl in slices
     ]
-    set_random_seed(seed)
+    with _isolated_rng():
+        set_random_seed(seed)
+        return _run_episodes(
+            fns=fns,
+            slices=slices,
+            tasks=tasks,
+            policy=policy,
+            seed=seed,
+            progress=progress,
+            config=config,
+            bin_width=bin_width,
+            start_method=start_method,
+            measures=measures,
+        )
+
+
+@contextlib.contextmanager
+def _isolated_rng() -> Iterator[None]:
+    """Seed freely inside, give the caller's random, numpy and torch generators back untouched afterwards.
+
+    A validation run in the middle of training must not rewind the training's random streams.
+    """
+    import random
+
+    import torch
+
+    py_state, np_state = random.getstate(), np.random.get_state()  # noqa: NPY002 (the state set_random_seed seeds)
+    devices = list(range(torch.cuda.device_count())) if torch.cuda.is_available() else []
+    with torch.random.fork_rng(devices=devices):
+        try:
+            yield
+        finally:
+            random.setstate(py_state)
+            np.random.set_state(np_state)  # noqa: NPY002
+
+
+def _run_episodes(
+    fns: list[Callable[[], gym.Env]],
+    slices: list[list[int]],
+    tasks: Sequence[NavTask],
+    policy: EvalPolicy,
+    seed: int,
+    progress: bool,
+    config: Mapping[str, Any] | None,
+    bin_width: float,
+    start_method: str | None,
+    measures: Sequence[type[Measure]],
+) -> EvaluationResult:
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from tqdm.auto import tqdm
+
     if len(fns) > 1 and (start_method or "forkserver") == "forkserver" and "forkserver" in mp.get_all_start_methods():
         # workers fork from a server that has imported SB3 (torch) and the env once, instead of each importing them
         mp.set_forkserver_preload(["stable_baselines3.common.vec_env.subproc_vec_env", "sb3_infonav.evaluation"])
@@ -695,6 +753,7 @@ def evaluate(
         vec.seed(seed)
         obs = vec.reset()
         n = vec.num_envs
+        policy.reset()
         pos = [0] * n
         recorders: list[EpisodeRecorder | None] = [None] * n
 

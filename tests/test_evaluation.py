@@ -71,6 +71,17 @@ def step_info(geo: float, collided: bool = False, end: dict | None = None) -> di
     return {"geodesic_distance": geo, "collided": collided, **(end or {})}
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _one_torch_thread():
+    """Tiny models on shared cores: more torch threads only contend."""
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 # ---------------------------------------------------------------------------------------------- metric math
 def test_spl_counts_the_stop():
     # l = 3 (two moves and the stop): stopping after exactly three actions is a perfect episode
@@ -234,10 +245,8 @@ def test_policy_interface_is_abstract():
 @pytest.fixture(scope="module")
 def tiny_model(tmp_path_factory) -> Path:
     """A plain SB3 A2C MultiInputPolicy trained for a few hundred steps on TestHouse at 36 px."""
-    import torch
     from stable_baselines3 import A2C
 
-    torch.set_num_threads(1)  # the test machine's cores are shared; more threads only contend
     env = gym.make(ENV, resolution=RES, targets="all")
     model = A2C(
         "MultiInputPolicy",
@@ -445,3 +454,91 @@ def test_cli_errors_name_the_input(tmp_path, tiny_model):
     assert "entry 0" in msg and "attic" in msg and "entry 1" in msg and "entry 2" in msg
     (tmp_path / "broken.json").write_text("{not json")
     assert "not valid JSON" in error("--policy", "oracle", "--env", ENV, "--tasks", str(tmp_path / "broken.json"))
+
+
+def test_evaluate_leaves_the_callers_random_streams_alone(tasks):
+    """A validation run inside training must not rewind the training's generators."""
+    import random
+
+    import torch
+
+    def draws() -> tuple:
+        return random.random(), np.random.rand(), float(torch.rand(1))  # noqa: NPY002
+
+    torch.manual_seed(123), np.random.seed(123), random.seed(123)  # noqa: NPY002
+    expected = draws()
+    torch.manual_seed(123), np.random.seed(123), random.seed(123)  # noqa: NPY002
+    evaluate(ENV, tasks[:2], RandomPolicy(), {"targets": "all"}, seed=7, progress=False)
+    assert draws() == expected
+
+
+def _tiny(algo: str, env: gym.Env):
+    """A tiny model of each loadable class, trained for a few updates."""
+    if algo == "infonav_a2c":
+        mod = pytest.importorskip("sb3_infonav.infonav_a2c")
+        kwargs = {"state_dim": 32, "latent_dim": 16, "controller_arch": [32]}
+        return mod.InfoNavA2C("MultiInputPolicy", env, n_steps=8, seed=0, device="cpu", policy_kwargs=kwargs)
+    contrib = pytest.importorskip("sb3_contrib")
+    kwargs = {"features_extractor_kwargs": {"cnn_output_dim": 16}, "lstm_hidden_size": 16, "net_arch": [16]}
+    return contrib.RecurrentPPO(
+        "MultiInputLstmPolicy", env, n_steps=16, batch_size=16, n_epochs=1, seed=0, device="cpu", policy_kwargs=kwargs
+    )
+
+
+@pytest.mark.parametrize("algo", ["infonav_a2c", "recurrent_ppo"])
+def test_cli_loads_other_algorithms(algo, tmp_path, task_file):
+    """--algo auto finds the class from the saved policy; a recurrent policy repeats itself on a task list."""
+    model = _tiny(algo, gym.make(ENV, resolution=RES, targets="all"))
+    model.learn(32)
+    model.save(tmp_path / "m.zip")
+    docs = []
+    for k in range(2):
+        out = tmp_path / f"out{k}"
+        argv = [
+            "evaluate",
+            str(tmp_path / "m.zip"),
+            "--env",
+            ENV,
+            "--targets",
+            "all",
+            "--tasks",
+            str(task_file),
+            "--episodes",
+            "4",
+            "--out",
+            str(out),
+            "--maps",
+            "0",
+            "--device",
+            "cpu",
+            "--n-envs",
+            str(k + 1),
+        ]
+        assert main(argv) == 0
+        docs.append(json.loads((out / "metrics.json").read_text()))
+    assert docs[0]["config"]["algo"] == algo and docs[0]["summary"]["n_episodes"] == 4
+    if algo == "recurrent_ppo":  # sampled actions: the same layout (n_envs) gives the same numbers
+        out = tmp_path / "again"
+        main(
+            [
+                "evaluate",
+                str(tmp_path / "m.zip"),
+                "--env",
+                ENV,
+                "--targets",
+                "all",
+                "--tasks",
+                str(task_file),
+                "--episodes",
+                "4",
+                "--out",
+                str(out),
+                "--maps",
+                "0",
+                "--device",
+                "cpu",
+                "--n-envs",
+                "2",
+            ]
+        )
+        assert json.loads((out / "metrics.json").read_text())["episodes"] == docs[1]["episodes"]
