@@ -199,6 +199,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         out = Path(f"eval-{policy_name}")
     out.mkdir(parents=True, exist_ok=True)
+    # maps and videos of an earlier run into the same directory would read as part of this one
+    for pattern in ("maps/success_*.png", "maps/failure_*.png", "videos/episode_*.mp4", "videos/episode_*.gif"):
+        for stale in out.glob(pattern):
+            stale.unlink()
 
     config = {
         "env_id": args.env,

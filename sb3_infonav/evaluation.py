@@ -453,7 +453,8 @@ def read_tasks(path: str | os.PathLike[str], env: GraphNavEnv) -> list[NavTask]:
 def check_task(env: GraphNavEnv, task: NavTask) -> None:
     """Raise ValueError unless ``task`` can run in ``env`` (known scene, valid ids, goal reachable from the start)."""
     if task.scene not in env.scene_names:
-        raise ValueError(f"scene {task.scene!r} is not in this env (scenes: {env.scene_names})")
+        split = f" of split {env.split!r}" if env.split else ""
+        raise ValueError(f"scene {task.scene!r} is not among this env's scenes{split} ({env.scene_names}); check --split")
     scene = env.scene_graph(task.scene)
     if not 0 <= task.start < scene.num_states:
         raise ValueError(f"start {task.start} is not a state of {task.scene!r} (0..{scene.num_states - 1})")
@@ -606,7 +607,14 @@ def load_model(path: str | os.PathLike[str], algo: str = "auto", device: str = "
     except ImportError as e:
         extra = " (pip install sb3-contrib)" if module == "sb3_contrib" else ""
         raise ImportError(f"--algo {key} needs {module}.{name}, which cannot be imported: {e}{extra}") from None
-    return cls.load(p, device=device)
+    try:
+        return cls.load(p, device=device)
+    except (RuntimeError, KeyError, ValueError) as e:
+        # typically a state dict that does not fit the policy class of the installed code
+        raise ValueError(
+            f"model file {p} does not load as {name} ({e.__class__.__name__}: {str(e).splitlines()[0]}); "
+            f"pass --algo if it was trained with another algorithm, or load it with the code version that saved it"
+        ) from None
 
 
 def model_resolution(model: Any) -> int | None:

@@ -29,6 +29,7 @@ MAP_PANEL_SIZE = (400, 400)
 VIDEO_TILE = 128
 VIDEO_MAP_SIZE = (640, 360)
 _DPI = 100
+_LEGEND_NAMES = ("reachable", "goal set", "path", "start", "goal", "end")
 
 # the paper's Fig. 5 colours: blue reachable locations, green start triangle, red goal star
 _REACHABLE, _START, _GOAL, _PATH, _END = "#4a7fd4", "#1f9e3a", "#d62728", "#ff8c00", "#222222"
@@ -174,7 +175,8 @@ def plot_trajectory_map(env: GraphNavEnv, episode: EpisodeResult, path: str | os
     fig, ax = plt.subplots(figsize=(w / _DPI, h / _DPI), dpi=_DPI)
     try:
         draw_trajectory(ax, env, episode)
-        ax.legend(loc="lower right", fontsize=6, framealpha=0.8, markerscale=0.6)
+        # below the axes: inside, the legend would hide part of the map
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=4, fontsize=6, markerscale=0.6, frameon=False)
         fig.tight_layout()
         return _save(fig, path)
     finally:
@@ -210,7 +212,12 @@ def plot_trajectory_grid(env: GraphNavEnv, episodes: Sequence[EpisodeResult], pa
                     draw_trajectory(ax, env, row[c])
                 else:
                     ax.axis("off")
-        fig.tight_layout()
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        if handles:
+            # one legend for all panels; the goal object's class label is per panel, so it is named generically
+            labels = ["goal object" if lab not in _LEGEND_NAMES else lab for lab in labels]
+            fig.legend(handles, labels, loc="lower center", ncol=len(handles), fontsize=8, frameon=False, markerscale=0.7)
+        fig.tight_layout(rect=(0, 0.05, 1, 1))
         return _save(fig, path)
     finally:
         plt.close(fig)
