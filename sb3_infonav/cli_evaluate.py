@@ -11,7 +11,7 @@ Writes under ``--out``:
 ``metrics.json``::
 
     {"schema": "sb3-infonav/evaluation/v1",
-     "label": "model" | "oracle" | "random",
+     "label": <model file name without .zip> | "oracle" | "random",
      "config": {"env_id", "split", "targets", "policy", "model", "algo", "deterministic", "seed",
                 "n_envs", "n_tasks", "tasks_file", "env_kwargs", "bin_width"},
      "summary": {"n_episodes", "sr", "spl", "n_long", "sr_long", "spl_long", "p", "cr",
@@ -200,7 +200,13 @@ def run(args: argparse.Namespace) -> int:
         out = Path(f"eval-{policy_name}")
     out.mkdir(parents=True, exist_ok=True)
     # maps and videos of an earlier run into the same directory would read as part of this one
-    for pattern in ("maps/success_*.png", "maps/failure_*.png", "videos/episode_*.mp4", "videos/episode_*.gif"):
+    for pattern in (
+        "trajectories.png",
+        "maps/success_*.png",
+        "maps/failure_*.png",
+        "videos/episode_*.mp4",
+        "videos/episode_*.gif",
+    ):
         for stale in out.glob(pattern):
             stale.unlink()
 
@@ -240,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
                 env_kwargs,
                 n_envs=args.n_envs,
                 seed=args.seed,
-                config=config,
+                config={**config, "policy": name},
                 bin_width=args.bin_width,
             )
         )
