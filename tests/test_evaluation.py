@@ -306,6 +306,7 @@ def test_cli_oracle_writes_json_pngs_and_video(tmp_path, capsys):
     assert sum(b["n"] for b in doc["per_distance"]) == 12
     assert len(doc["episodes"]) == 12 and doc["config"]["n_tasks"] == 12
     assert doc["baselines"]["random"]["summary"]["n_episodes"] == 12
+    assert doc["baselines"]["random"]["config"]["policy"] == "random" and doc["config"]["policy"] == "oracle"
     printed = capsys.readouterr().out
     assert "SR L≥5" in printed and "oracle" in printed and "random" in printed
 
