@@ -153,6 +153,19 @@ def test_per_category_and_distance_bins():
         per_distance(eps, 0.0)
 
 
+def test_table_has_a_row_per_category_and_records_round_trip(capsys):
+    from sb3_infonav.cli_evaluate import print_table
+    from sb3_infonav.evaluation import EvaluationResult
+
+    eps = [episode(0, category="kitchen"), episode(1, success=False, category="bedroom", shortest=7, path=100)]
+    print_table([EvaluationResult("ours", {}, eps), EvaluationResult("random", {}, eps[1:])], "title")
+    out = capsys.readouterr().out
+    rows = {line.split("│")[1].strip(): line for line in out.splitlines() if line.count("│") > 5}
+    assert set(rows) >= {"ours", "kitchen", "bedroom", "random"}
+    assert "50.0" in rows["ours"] and "100.0" in rows["kitchen"]
+    assert [EpisodeResult.from_dict(e.to_dict()) for e in eps] == eps
+
+
 def test_assign_tasks_is_a_fixed_partition():
     parts = assign_tasks(7, 3)
     assert parts == [[0, 3, 6], [1, 4], [2, 5]]
