@@ -451,7 +451,11 @@ def read_tasks(path: str | os.PathLike[str], env: GraphNavEnv) -> list[NavTask]:
 
 
 def check_task(env: GraphNavEnv, task: NavTask) -> None:
-    """Raise ValueError unless ``task`` can run in ``env`` (known scene, valid ids, goal reachable from the start)."""
+    """Raise ValueError unless ``task`` can run in ``env`` (known scene, valid ids, goal reachable from the start).
+
+    :param env: the env the task will run in (reset by the check)
+    :param task: the task
+    """
     if task.scene not in env.scene_names:
         split = f" of split {env.split!r}" if env.split else ""
         raise ValueError(f"scene {task.scene!r} is not among this env's scenes{split} ({env.scene_names}); check --split")
@@ -475,9 +479,19 @@ class EvalPolicy:
         """Forget everything of a previous evaluation."""
 
     def start_episode(self, env_index: int, task_index: int) -> None:
-        """Env ``env_index`` starts the task at position ``task_index`` of the task list."""
+        """Env ``env_index`` starts the task at position ``task_index`` of the task list.
+
+        :param env_index: index of the env in the VecEnv
+        :param task_index: position of the task in the task list
+        """
 
     def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
+        """The actions of all envs.
+
+        :param obs: the VecEnv's batched observation
+        :param vec_env: the VecEnv (the oracle asks it for ``oracle_action``)
+        :param episode_starts: bool (n_envs,): which envs have just started an episode
+        """
         raise NotImplementedError
 
 
@@ -626,7 +640,11 @@ def model_resolution(model: Any) -> int | None:
 
 
 def check_spaces(model: Any, env: GraphNavEnv) -> None:
-    """Raise ValueError when the env's observations do not fit the model."""
+    """Raise ValueError when the env's observations do not fit the model.
+
+    :param model: a loaded SB3 model
+    :param env: the env it will act in
+    """
     from stable_baselines3.common.preprocessing import is_image_space_channels_first
 
     ms = getattr(model, "observation_space", None)
