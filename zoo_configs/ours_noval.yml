@@ -1,0 +1,83 @@
+# Ours-NoVal: omega = 0: no value term
+# rl-zoo hyperparameters keyed by env id. Use with
+#   sb3-infonav train --config ours_noval.yml [--env ID]
+#   sb3-infonav zoo train --algo infonav_a2c --env ID --conf-file zoo_configs/ours_noval.yml --gym-packages sb3_infonav
+# Paper settings (Wu et al. 2021, Appendix): 6 workers x 10 unrolled steps (batch 60), RMSprop lr 1e-4
+# (alpha 0.99, eps 1e-5: A2C's RMSprop defaults), gamma 0.99, n-step returns (gae_lambda 1.0), grad clip 0.5,
+# loss weights alpha (ce_coef) 1.0, beta (recon_coef) 0.01, gamma (kl_coef) 1e-4, omega (vf_coef) 0.5.
+# The SynthHouse budget trains on a 2-core CPU; the AI2-THOR and AVD budgets are starting points for a GPU machine.
+# TestHouse (the hand-made test scene) has a smoke-test budget.
+
+InfoNav/SynthHouse-v0:
+  n_envs: 6
+  n_timesteps: !!float 600000
+  policy: MultiInputPolicy
+  n_steps: 10
+  learning_rate: 0.0001
+  gamma: 0.99
+  gae_lambda: 1.0
+  max_grad_norm: 0.5
+  ce_coef: 1.0
+  recon_coef: 0.01
+  kl_coef: 0.0001
+  vf_coef: 0.0
+  pg_coef: 0.0
+  ent_coef: 0.0
+  # the paper's curriculum: kitchens first, one more scene category per stage
+  callback:
+    - sb3_infonav.callbacks.SceneCurriculum:
+        categories: [kitchen, living_room, bedroom, bathroom]
+        stage_timesteps: 100000
+
+InfoNav/THOR-v0:
+  n_envs: 6
+  n_timesteps: !!float 2e+07
+  policy: MultiInputPolicy
+  n_steps: 10
+  learning_rate: 0.0001
+  gamma: 0.99
+  gae_lambda: 1.0
+  max_grad_norm: 0.5
+  ce_coef: 1.0
+  recon_coef: 0.01
+  kl_coef: 0.0001
+  vf_coef: 0.0
+  pg_coef: 0.0
+  ent_coef: 0.0
+  # the paper's curriculum: kitchens first, one more scene category per stage
+  callback:
+    - sb3_infonav.callbacks.SceneCurriculum:
+        categories: [kitchen, living_room, bedroom, bathroom]
+        stage_timesteps: 5000000
+
+InfoNav/AVD-v0:
+  n_envs: 6
+  n_timesteps: !!float 1e+07
+  policy: MultiInputPolicy
+  n_steps: 10
+  learning_rate: 0.0001
+  gamma: 0.99
+  gae_lambda: 1.0
+  max_grad_norm: 0.5
+  ce_coef: 1.0
+  recon_coef: 0.01
+  kl_coef: 0.0001
+  vf_coef: 0.0
+  pg_coef: 0.0
+  ent_coef: 0.0
+
+InfoNav/TestHouse-v0:
+  n_envs: 6
+  n_timesteps: !!float 2000
+  policy: MultiInputPolicy
+  n_steps: 10
+  learning_rate: 0.0001
+  gamma: 0.99
+  gae_lambda: 1.0
+  max_grad_norm: 0.5
+  ce_coef: 1.0
+  recon_coef: 0.01
+  kl_coef: 0.0001
+  vf_coef: 0.0
+  pg_coef: 0.0
+  ent_coef: 0.0
