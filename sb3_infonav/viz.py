@@ -291,7 +291,8 @@ def episode_frames(env: GraphNavEnv, episode: EpisodeResult) -> list[np.ndarray]
     loc = np.asarray(scene.location)
     pos = np.asarray(scene.positions, dtype=np.float64)
     states = replay_states(scene, task.start, episode.actions)
-    canvas = _MapCanvas(scene, goal_locations(env, task), VIDEO_MAP_SIZE)
+    status_h = 26  # a text line under the map, so the text never covers the map
+    canvas = _MapCanvas(scene, goal_locations(env, task), (VIDEO_MAP_SIZE[0], VIDEO_MAP_SIZE[1] - status_h))
     t = VIDEO_TILE
     target = cv2.resize(_rgb(images[task.target_view]), (t, t), interpolation=cv2.INTER_NEAREST)
     label_h = 22
@@ -311,7 +312,9 @@ def episode_frames(env: GraphNavEnv, episode: EpisodeResult) -> list[np.ndarray]
             text = f"t={k} {ACTIONS[a]}" + (" (collision)" if blocked else "")
         if k == len(states) - 1:
             text += f"  -> {'SUCCESS' if episode.success else 'failure'}  SPL={episode.spl:.2f}"
-        cv2.putText(m, text, (8, VIDEO_MAP_SIZE[1] - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (20, 20, 20), 1, cv2.LINE_AA)
+        status = np.full((status_h, m.shape[1], 3), 245, np.uint8)
+        cv2.putText(status, text, (8, status_h - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (20, 20, 20), 1, cv2.LINE_AA)
+        m = np.concatenate([m, status], axis=0)
         pad = np.full((m.shape[0], row.shape[1] - m.shape[1], 3), 255, np.uint8) if row.shape[1] > m.shape[1] else None
         bottom = m if pad is None else np.concatenate([m, pad], axis=1)
         frames.append(np.ascontiguousarray(np.concatenate([bar, row, bottom[:, : row.shape[1]]], axis=0)))
