@@ -62,7 +62,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--episodes",
         type=int,
         default=None,
-        help=f"episodes: the first N tasks of --tasks, or N sampled tasks (default: all / {DEFAULT_EPISODES})",
+        help=f"episodes: the first N tasks of --tasks (or of the env's own task list), else N sampled tasks "
+        f"(default: all / {DEFAULT_EPISODES})",
     )
     p.add_argument("--tasks", default=None, help='task list JSON to replay (a list of tasks or {"tasks": [...]})')
     p.add_argument("--out", default=None, help="output directory (default: <model>-eval/ or eval-<policy>/)")

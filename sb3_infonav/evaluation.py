@@ -402,12 +402,17 @@ def make_env(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> GraphN
 def sample_tasks(env: GraphNavEnv, n: int, seed: int = 0) -> list[NavTask]:
     """``n`` tasks drawn by the env's own sampler from ``seed`` (the same seed gives the same list).
 
-    :param env: an env without a task list
+    An env that replays a task list (its ``tasks`` kwarg, or a dataset's published list) gives the first
+    ``n`` tasks of that list instead, never a task twice.
+
+    :param env: the env
     :param n: number of tasks
     :param seed: seed of the sampler
     """
     if n <= 0:
         raise ValueError(f"the number of episodes must be positive, got {n}")
+    if env.task_list is not None:
+        return list(env.task_list[:n])
     tasks = []
     for i in range(n):
         _, info = env.reset(seed=seed if i == 0 else None)

@@ -556,3 +556,9 @@ def test_cli_loads_other_algorithms(algo, tmp_path, task_file):
             ]
         )
         assert json.loads((out / "metrics.json").read_text())["episodes"] == docs[1]["episodes"]
+
+
+def test_sample_tasks_takes_an_env_task_list_as_is(tasks):
+    env = make_env(ENV, {"targets": "all", "tasks": [t.to_dict() for t in tasks[:3]]})
+    assert sample_tasks(env, 10) == tasks[:3]  # never wraps around into repeats
+    assert sample_tasks(env, 2) == tasks[:2]
