@@ -188,7 +188,8 @@ def run(args: argparse.Namespace) -> int:
             tasks = ev.read_tasks(args.tasks, ref)
             tasks = tasks[: args.episodes] if args.episodes else tasks
         else:
-            tasks = ev.sample_tasks(ref, args.episodes or DEFAULT_EPISODES, args.seed)
+            own = ref.task_list  # a dataset's published list, evaluated whole unless --episodes says otherwise
+            tasks = ev.sample_tasks(ref, args.episodes or (len(own) if own else DEFAULT_EPISODES), args.seed)
     except (FileNotFoundError, ValueError, TypeError) as e:
         raise _fail(str(e)) from None
 
