@@ -225,24 +225,34 @@ def main() -> None:
     # the rest runs on the cached default dataset (generated here if missing)
     t = time.perf_counter()
     report["distinctness"] = dist = distinctness()
-    print(f"\nvisual distinctness over {dist['target_views']} target views of {dist['houses']} val/test houses "
-          f"({time.perf_counter() - t:.0f} s): total-variation distance of colour histograms, mean |pixel difference|")
+    print(
+        f"\nvisual distinctness over {dist['target_views']} target views of {dist['houses']} val/test houses "
+        f"({time.perf_counter() - t:.0f} s): total-variation distance of colour histograms, mean |pixel difference|"
+    )
     print(f"{'pair of target images':<28}{'pairs':>8}{'goal object':>13}{'whole image':>13}{'|pixels|':>10}")
     for name, g in dist["groups"].items():
-        print(f"{name:<28}{g['pairs']:>8}{g['object_histogram_distance']:>13}{g['image_histogram_distance']:>13}"
-              f"{g['mean_abs_pixel_difference']:>10}")
-    print(f"class of a test-house target image by its nearest val-house one (goal object colours): "
-          f"{dist['nearest_neighbour_class_accuracy']:.1%} (chance {dist['chance']:.1%})")
+        print(
+            f"{name:<28}{g['pairs']:>8}{g['object_histogram_distance']:>13}{g['image_histogram_distance']:>13}"
+            f"{g['mean_abs_pixel_difference']:>10}"
+        )
+    print(
+        f"class of a test-house target image by its nearest val-house one (goal object colours): "
+        f"{dist['nearest_neighbour_class_accuracy']:.1%} (chance {dist['chance']:.1%})"
+    )
     report["tasks"] = tasks = difficulty_and_policies(args.random_episodes)
     thor = authors_thor_distance()
     report["authors_thor_mean_start_target_distance_m"] = thor
     print(f"\ntask difficulty (authors' AI2-THOR lists: mean start-target distance {thor} m, about 10 actions, 81-85% L>=5)")
-    print(f"{'list':<12}{'tasks':>6}{'dist m':>8}{'geo m':>7}{'L mean':>8}{'L>=5':>7}{'P':>7}{'oracle SR':>11}"
-          f"{'random SR':>11}{'random SPL':>12}  L histogram")
+    print(
+        f"{'list':<12}{'tasks':>6}{'dist m':>8}{'geo m':>7}{'L mean':>8}{'L>=5':>7}{'P':>7}{'oracle SR':>11}"
+        f"{'random SR':>11}{'random SPL':>12}  L histogram"
+    )
     for name, r in tasks.items():
-        print(f"{name:<12}{r['tasks']:>6}{r['mean_start_target_distance_m']:>8}{r['mean_geodesic_to_goal_m']:>7}"
-              f"{r['mean_shortest_path_actions']:>8}{r['share_L_ge_5']:>7.1%}{r['P']:>7.1%}{r['oracle_sr']:>11.1%}"
-              f"{r['random_sr']:>11.1%}{r['random_spl']:>12.3f}  {r['shortest_path_histogram']}")
+        print(
+            f"{name:<12}{r['tasks']:>6}{r['mean_start_target_distance_m']:>8}{r['mean_geodesic_to_goal_m']:>7}"
+            f"{r['mean_shortest_path_actions']:>8}{r['share_L_ge_5']:>7.1%}{r['P']:>7.1%}{r['oracle_sr']:>11.1%}"
+            f"{r['random_sr']:>11.1%}{r['random_spl']:>12.3f}  {r['shortest_path_histogram']}"
+        )
     if args.json:
         args.json.write_text(json.dumps(report, indent=1))
         print(f"\nwrote {args.json}")

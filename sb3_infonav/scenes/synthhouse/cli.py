@@ -88,9 +88,7 @@ def _house_rows(data_dir: Path | None) -> list[dict]:
 
 def _list(args: argparse.Namespace) -> int:
     rows = _house_rows(args.data_dir)
-    print(
-        f"{'scene':<15}{'category':<13}{'split':<7}{'rooms':>6}{'locs':>6}{'states':>7}{'objs':>6}  goals: known | novel"
-    )
+    print(f"{'scene':<15}{'category':<13}{'split':<7}{'rooms':>6}{'locs':>6}{'states':>7}{'objs':>6}  goals: known | novel")
     for r in rows:
         print(
             f"{r['name']:<15}{r['category']:<13}{r['split']:<7}{r['rooms']:>6}{r['locations']:>6}{r['states']:>7}{r['objects']:>6}"

@@ -38,7 +38,7 @@ from sb3_infonav.scenes.synthhouse.renderer import DEPTH_MAX, HouseGeometry, ren
 
 #: Bump whenever the output of the generator or renderer changes for a given seed: it names the
 #: dataset cache directory and is recorded in (and checked against) the committed task lists.
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 
 CATEGORIES = ("kitchen", "living_room", "bedroom", "bathroom")
 #: (dr, dc) of the four facings, in heading order (0 north, 1 east, 2 south, 3 west).
@@ -240,15 +240,19 @@ class _Furnisher:
         self.rng, self.walls, self.rooms, self.step = rng, walls, rooms, step
         self.occ = np.zeros(walls.shape, np.int32)  # object id per cell
         self.reserved = np.zeros(walls.shape, bool)  # kept free: doorways and the space in front of objects
+        self.doorways = np.zeros(walls.shape, bool)
         for r, c in doors:
-            self.reserved[max(r - 2, 0) : r + 3, max(c - 2, 0) : c + 3] = True
+            self.doorways[max(r - 2, 0) : r + 3, max(c - 2, 0) : c + 3] = True
+        self.reserved |= self.doorways
         self.objects: list[PlacedObject] = []
 
-    def _free(self, r0: int, r1: int, c0: int, c1: int, room: Room) -> bool:
+    def _free(self, r0: int, r1: int, c0: int, c1: int, room: Room, doorways_only: bool = False) -> bool:
+        """The cells are inside the room, empty and not kept free (only doorways are kept when ``doorways_only``)."""
         b = room.bounds
         if r0 < b[0] or c0 < b[2] or r1 > b[1] or c1 > b[3]:
             return False
-        return not (self.occ[r0:r1, c0:c1].any() or self.reserved[r0:r1, c0:c1].any())
+        keep = self.doorways if doorways_only else self.reserved
+        return not (self.occ[r0:r1, c0:c1].any() or keep[r0:r1, c0:c1].any())
 
     def _connected_without(self, rect: tuple[int, int, int, int]) -> bool:
         free = ~self.walls & (self.occ == 0)
@@ -347,10 +351,12 @@ class _Furnisher:
         for i in order:
             rect, facing = cands[i]
             r0, r1, c0, c1 = rect
-            if not self._free(r0, r1, c0, c1, room):
+            # a chair faces its table: it may take the space in front of the table, and its own front is the table
+            at_table = cls.place == "table"
+            if not self._free(r0, r1, c0, c1, room, doorways_only=at_table):
                 continue
             fr = self._front(rect, facing)
-            if self.walls[fr[0] : fr[1], fr[2] : fr[3]].any() or self.occ[fr[0] : fr[1], fr[2] : fr[3]].any():
+            if not at_table and (self.walls[fr[0] : fr[1], fr[2] : fr[3]].any() or self.occ[fr[0] : fr[1], fr[2] : fr[3]].any()):
                 continue
             if cls.place == "center":
                 ring = self.occ[r0 - 1 : r1 + 1, c0 - 1 : c1 + 1]
