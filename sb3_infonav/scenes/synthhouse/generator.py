@@ -356,7 +356,8 @@ class _Furnisher:
             if not self._free(r0, r1, c0, c1, room, doorways_only=at_table):
                 continue
             fr = self._front(rect, facing)
-            if not at_table and (self.walls[fr[0] : fr[1], fr[2] : fr[3]].any() or self.occ[fr[0] : fr[1], fr[2] : fr[3]].any()):
+            front_blocked = self.walls[fr[0] : fr[1], fr[2] : fr[3]].any() or self.occ[fr[0] : fr[1], fr[2] : fr[3]].any()
+            if front_blocked and not at_table:
                 continue
             if cls.place == "center":
                 ring = self.occ[r0 - 1 : r1 + 1, c0 - 1 : c1 + 1]
