@@ -230,7 +230,8 @@ def _tiny_specs() -> list[HouseSpec]:
 
 
 def _generate_in_child(out: str) -> str:
-    return str(generate_dataset(out, specs=_tiny_specs(), config=TINY, workers=1, progress=False))
+    # workers=2 in a daemonic pool worker (as in a SubprocVecEnv): it must fall back to rendering in-process
+    return str(generate_dataset(out, specs=_tiny_specs(), config=TINY, workers=2, progress=False))
 
 
 def test_concurrent_generation_builds_once(tmp_path):

@@ -175,14 +175,16 @@ def generate_dataset(
             start = time.perf_counter()
             jobs = [(s, config, str(tmp)) for s in specs]
             workers = min(4, os.cpu_count() or 1) if workers is None else max(1, int(workers))
+            import multiprocessing as mp
+
+            if mp.current_process().daemon:
+                workers = 1  # a SubprocVecEnv worker is daemonic and may not start processes of its own
             states: dict[str, int] = {}
             bar = tqdm(total=len(jobs), desc="SynthHouse", unit="house", disable=not progress)
             if workers == 1 or len(jobs) == 1:
                 results: Iterator[tuple[str, int]] = map(_build_house, jobs)
                 pool = None
             else:
-                import multiprocessing as mp
-
                 # spawn, not fork: the parent may hold torch's thread pools
                 pool = mp.get_context("spawn").Pool(workers)
                 results = pool.imap_unordered(_build_house, jobs)
