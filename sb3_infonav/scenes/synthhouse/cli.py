@@ -23,7 +23,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser = subparsers.add_parser("synth", help="generate and inspect the embedded SynthHouse dataset")
     sub = parser.add_subparsers(dest="synth_command", metavar="ACTION", required=True)
     gen = sub.add_parser("generate", help="generate the dataset (reused when complete)")
-    gen.add_argument("--out", type=Path, default=None, help="dataset directory (default: the cache, %(default)s)")
+    gen.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="dataset directory (default: the cache under SB3_INFONAV_DATA or ~/.cache/sb3_infonav)",
+    )
     gen.add_argument("--workers", type=int, default=None, help="rendering processes (default: min(4, CPUs))")
     gen.add_argument("--force", action="store_true", help="regenerate even if complete")
     gen.add_argument(
@@ -114,7 +119,7 @@ def _stats(args: argparse.Namespace) -> int:
         f"SynthHouse {stats['dataset_version']} at {root}: {stats['bytes'] / 1e6:.0f} MB, "
         f"generated in {stats['generation_seconds']} s"
     )
-    print(f"{'split':<7}{'houses':>7}{'rooms':>7}{'states':>8}{'objects':>8}{'goal objects/house':>20}")
+    print(f"{'split':<7}{'houses':>7}{'rooms':>7}{'states':>8}{'objects':>8}{'goal classes/house':>20}")
     for split in ("train", "val", "test"):
         sel = [r for r in rows if r["split"] == split]
         if not sel:
