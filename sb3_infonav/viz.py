@@ -147,7 +147,7 @@ def draw_trajectory(ax: Any, env: GraphNavEnv, episode: EpisodeResult) -> None:
     tv = pos[loc[task.target_view]]
     ax.scatter([tv[0]], [tv[1]], s=260, marker="*", c=_GOAL, edgecolors="white", linewidths=0.6, zorder=6, label="goal")
     ax.scatter([path[-1, 0]], [path[-1, 1]], s=50, marker="X", c=_END, zorder=7, label="end")
-    ax.set_aspect("equal")
+    ax.set_aspect("equal", adjustable="datalim")  # the box keeps its layout slot, so titles are never clipped
     ax.invert_yaxis()  # y grows southwards (grid rows); north up
     pad = 0.6 * scene.grid_step
     ax.set_xlim(pos[:, 0].min() - pad, pos[:, 0].max() + pad)
@@ -172,12 +172,11 @@ def plot_trajectory_map(env: GraphNavEnv, episode: EpisodeResult, path: str | os
     """
     plt = _pyplot()
     w, h = MAP_PANEL_SIZE
-    fig, ax = plt.subplots(figsize=(w / _DPI, h / _DPI), dpi=_DPI)
+    fig, ax = plt.subplots(figsize=(w / _DPI, h / _DPI), dpi=_DPI, layout="constrained")
     try:
         draw_trajectory(ax, env, episode)
         # below the axes: inside, the legend would hide part of the map
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=4, fontsize=6, markerscale=0.6, frameon=False)
-        fig.tight_layout()
         return _save(fig, path)
     finally:
         plt.close(fig)
@@ -203,7 +202,8 @@ def plot_trajectory_grid(env: GraphNavEnv, episodes: Sequence[EpisodeResult], pa
     w, h = trajectory_grid_size(len(succ), len(fail))
     rows = [r for r in (succ, fail) if r] or [[]]
     cols = max(len(r) for r in rows) or 1
-    fig, axes = plt.subplots(len(rows), cols, figsize=(w / _DPI, h / _DPI), dpi=_DPI, squeeze=False)
+    # constrained layout keeps the titles of equal-aspect panels inside the figure (tight_layout can clip them)
+    fig, axes = plt.subplots(len(rows), cols, figsize=(w / _DPI, h / _DPI), dpi=_DPI, squeeze=False, layout="constrained")
     try:
         for r, row in enumerate(rows):
             for c in range(cols):
@@ -216,8 +216,9 @@ def plot_trajectory_grid(env: GraphNavEnv, episodes: Sequence[EpisodeResult], pa
         if handles:
             # one legend for all panels; the goal object's class label is per panel, so it is named generically
             labels = ["goal object" if lab not in _LEGEND_NAMES else lab for lab in labels]
-            fig.legend(handles, labels, loc="lower center", ncol=len(handles), fontsize=8, frameon=False, markerscale=0.7)
-        fig.tight_layout(rect=(0, 0.05, 1, 1))
+            fig.legend(
+                handles, labels, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False, markerscale=0.7
+            )
         return _save(fig, path)
     finally:
         plt.close(fig)
