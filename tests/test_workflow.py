@@ -1,0 +1,132 @@
+"""The training workflow: sb3-infonav train / zoo, run directories, resume, curriculum, the shipped zoo configs."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from sb3_infonav._data import zoo_configs_dir
+from sb3_infonav.callbacks import SceneCurriculum
+from sb3_infonav.cli import main
+from sb3_infonav.cli_train import parse_policy_kwargs, resolve_config_path
+from sb3_infonav.envs import GraphNavEnv
+from sb3_infonav.infonav_a2c import TABLE_I, InfoNavA2C
+from sb3_infonav.scenes import make_test_scene
+
+TINY = ["--env", "InfoNav/TestHouse-v0", "--n-envs", "2", "--no-progress", "--eval-episodes", "2"]
+
+
+class InterruptAt(BaseCallback):
+    """Raises KeyboardInterrupt at a given step, as Ctrl-C would."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.at:
+            raise KeyboardInterrupt
+        return True
+
+
+def test_train_writes_a_run_directory(tmp_path):
+    out = tmp_path / "run"
+    args = [*TINY, "--timesteps", "40", "--eval-freq", "20", "--checkpoint-freq", "20", "--out", str(out)]
+    assert main(["train", *args]) == 0
+    config = yaml.safe_load((out / "config.yml").read_text())
+    assert config["env"] == "InfoNav/TestHouse-v0" and config["n_timesteps"] == 40 and config["n_envs"] == 2
+    assert config["hyperparams"]["ce_coef"] == 1.0 and config["config_file"].endswith("infonav_a2c.yml")
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["model_20_steps.zip", "model_40_steps.zip"]
+    evaluations = json.loads((out / "evaluations.json").read_text())
+    assert [e["timesteps"] for e in evaluations] == [20, 40]
+    assert (out / "best_model.zip").is_file()
+    assert list((out / "tb").rglob("events.out.tfevents.*"))
+    model = InfoNavA2C.load(out / "final_model.zip")
+    assert model.num_timesteps == 40 and model.ce_coef == 1.0
+
+
+def test_ctrl_c_saves_a_model_that_resumes(tmp_path, monkeypatch):
+    import sb3_infonav.cli_train as cli_train
+
+    real = cli_train.make_callbacks
+    monkeypatch.setattr(cli_train, "make_callbacks", lambda spec: [*real(spec), InterruptAt(20)])
+    out = tmp_path / "run"
+    args = [*TINY, "--timesteps", "60", "--eval-freq", "0", "--out", str(out)]
+    assert main(["train", *args]) == 130
+    assert json.loads((out / "train_summary.json").read_text())["interrupted"] is True
+    assert InfoNavA2C.load(out / "final_model.zip").num_timesteps == 20
+    monkeypatch.setattr(cli_train, "make_callbacks", real)
+    assert main(["train", "--resume", str(out), "--no-progress"]) == 0
+    assert InfoNavA2C.load(out / "final_model.zip").num_timesteps == 60
+
+
+def test_train_errors_name_the_input(tmp_path):
+    with pytest.raises(FileNotFoundError, match="config nope.yml not found"):
+        main(["train", "--config", "nope.yml", "--out", str(tmp_path)])
+    bad = tmp_path / "c.yml"
+    bad.write_text("SomeOther-v0: {n_envs: 1}\n")
+    with pytest.raises(ValueError, match="no section for env 'InfoNav/TestHouse-v0'"):
+        main(["train", *TINY, "--config", str(bad), "--out", str(tmp_path / "r")])
+    with pytest.raises(SystemExit, match="no config.yml"):
+        main(["train", "--resume", str(tmp_path)])
+    with pytest.raises(ValueError, match="policy_kwargs"):
+        parse_policy_kwargs("dict(a=")
+
+
+def test_zoo_configs_are_the_table_i_rows():
+    rows = {
+        "infonav_a2c.yml": "Ours",
+        "ours_noval.yml": "Ours-NoVal",
+        "ours_froview.yml": "Ours-FroView",
+        "ours_nogen.yml": "Ours-NoGen",
+        "ours_vallinagen.yml": "Ours-VallinaGen",
+        "td_a3c.yml": "TD-A3C",
+        "td_a3c_bc.yml": "TD-A3C(BC)",
+    }
+    for name, row in rows.items():
+        for env_id, hp in yaml.safe_load(resolve_config_path(name).read_text()).items():
+            assert hp["n_steps"] == 10 and hp["learning_rate"] == 1e-4 and hp["gae_lambda"] == 1.0, (name, env_id)
+            want = TABLE_I[row]
+            for key, value in want.items():
+                got = parse_policy_kwargs(hp.get(key)) if key == "policy_kwargs" else hp.get(key)
+                assert got == value, (name, env_id, key)
+    assert (zoo_configs_dir() / "gated_lstm_a3c.yml").is_file()
+
+
+def test_zoo_train_saves_a_model_that_evaluate_reads(tmp_path):
+    conf = Path(zoo_configs_dir()) / "infonav_a2c.yml"
+    zoo = ["--algo", "infonav_a2c", "--env", "InfoNav/TestHouse-v0", "--conf-file", str(conf), "--gym-packages", "sb3_infonav"]
+    assert main(["zoo", "train", *zoo, "-n", "60", "-f", str(tmp_path), "--eval-freq", "-1", "--log-interval", "-1"]) in (
+        0,
+        None,
+    )
+    (model,) = tmp_path.rglob("InfoNav-TestHouse-v0.zip")
+    out = tmp_path / "eval"
+    assert main(["evaluate", str(model), "--env", "InfoNav/TestHouse-v0", "--episodes", "3", "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["summary"]["n_episodes"] == 3 and metrics["config"]["algo"] == "infonav_a2c"
+
+
+def test_curriculum_adds_one_category_per_stage():
+    scenes = [make_test_scene(8, name=c, category=c) for c in ("kitchen", "living_room", "bedroom")]
+    goals = {c: {"known": ["Fridge"], "novel": []} for c in ("kitchen", "living_room", "bedroom")}
+    env = DummyVecEnv([lambda: GraphNavEnv(scenes, goal_classes=goals)] * 2)
+    model = InfoNavA2C("MultiInputPolicy", env, n_steps=5, policy_kwargs=dict(state_dim=32, latent_dim=16))
+    seen: list[set] = []
+
+    class Record(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % 10 == 0:
+                seen.append({e.unwrapped._sampled_scenes.__len__() for e in self.training_env.envs})
+            return True
+
+    curriculum = SceneCurriculum(["kitchen", "living_room", "bedroom"], stage_timesteps=[20, 20], verbose=0)
+    model.learn(60, callback=[curriculum, Record()])
+    assert [s.pop() for s in seen] == [1, 2, 2, 3, 3, 3]
+    with pytest.raises(ValueError, match="stage_timesteps"):
+        SceneCurriculum(["a", "b", "c"], stage_timesteps=[5])
+    assert np.all([curriculum.stage_at(t) for t in (0, 19, 20, 40, 1000)] == np.array([0, 0, 1, 2, 2]))
