@@ -33,6 +33,7 @@ from sb3_infonav.scenes.synthhouse.dataset import (
     load_default_tasks,
     make_default_task_lists,
     read_manifest,
+    sample_eval_tasks,
     task_list_path,
 )
 from sb3_infonav.scenes.synthhouse.generator import (
@@ -294,6 +295,20 @@ def test_visible_sets_thresholds():
     assert visible_sets(Out, min_pixels=4, max_distance=2.5) == [[], []]
 
 
+def test_eval_task_sampler_band_and_short_share(house):
+    _, scene = house
+    tasks = sample_eval_tasks([scene], GOALS, "known", 40, seed=0, max_geodesic=3.0, short_share=0.25)
+    env = GraphNavEnv([scene], goal_classes=GOALS, tasks=tasks)
+    lengths, geo = [], []
+    for i in range(len(tasks)):
+        info = env.reset(options={"task_index": i})[1]
+        lengths.append(info["shortest_path_length"])
+        geo.append(info["geodesic_distance"])
+    assert sum(n < 5 for n in lengths) == 10 and max(geo) <= 3.0 + 1e-6
+    assert {t.goal_class for t in tasks} <= set(GOALS[scene.category]["known"])
+    assert tasks == sample_eval_tasks([scene], GOALS, "known", 40, seed=0, max_geodesic=3.0, short_share=0.25)
+
+
 @pytest.mark.slow
 def test_default_dataset_and_its_task_lists():
     scenes = load_dataset()
@@ -306,3 +321,19 @@ def test_default_dataset_and_its_task_lists():
     lists = make_default_task_lists(scenes)
     for (split, targets), tasks in lists.items():
         assert tasks == load_default_tasks(split, targets), f"{split}/{targets}: the committed list is stale"
+        # at least as hard as the authors' AI2-THOR lists, and the oracle solves every task
+        env = gym.make("InfoNav/SynthHouse-v0", split=split, targets=targets).unwrapped
+        lengths, dist, success = [], [], []
+        for i in range(len(tasks)):
+            info = env.reset(options={"task_index": i})[1]
+            scene, task = env.scene, env.task
+            pos, loc = np.asarray(scene.positions), np.asarray(scene.location)
+            dist.append(np.linalg.norm(pos[loc[task.start]] - pos[loc[task.target_view]]))
+            lengths.append(info["shortest_path_length"])
+            done = False
+            while not done:
+                _, _, term, trunc, info = env.step(env.oracle_action())
+                done = term or trunc
+            success.append(info["is_success"])
+        assert np.mean(dist) >= 1.75 and np.mean(lengths) >= 10 and np.mean(np.array(lengths) >= 5) >= 0.81
+        assert all(success)

@@ -274,12 +274,14 @@ def sample_eval_tasks(
     seed: int,
     min_geodesic: float = 0.0,
     max_geodesic: float = 5.0,
+    short_share: float = 0.15,
 ) -> list[NavTask]:
     """Evaluation tasks, balanced over scenes, with starts in a band of geodesic distance to the goal.
 
-    Starts are uniform over the states in the band. The default band, 0-5 m, keeps the tasks within
-    reach of 100 steps; it gives lists at least as hard as the authors' AI2-THOR lists (see
-    ``benchmarks/synthhouse_report.py``).
+    Starts are uniform over the states in the band (0-5 m by default: within reach of 100 steps),
+    and a fixed share of the tasks is short (a shortest path of fewer than 5 actions, stop
+    included): the authors' AI2-THOR lists have 15-19% such tasks, so 15% makes lists at least as
+    hard as theirs, with a uniformly random policy at the paper's level (see ``benchmarks/synthhouse_report.py``).
 
     :param goal_classes: ``{category: {"known": [...], "novel": [...]}}``
     :param targets: ``"known"`` or ``"novel"``
@@ -287,8 +289,14 @@ def sample_eval_tasks(
     :param seed: sampling seed
     :param min_geodesic: metres from the start to the nearest goal location, at least
     :param max_geodesic: and at most
+    :param short_share: share of the tasks with a shortest path of fewer than 5 actions
     """
+    if not 0.0 <= short_share <= 1.0:
+        raise ValueError(f"short_share must be in [0, 1], got {short_share}")
     rng = np.random.default_rng(seed)
+    short = np.zeros(n, bool)
+    short[: round(n * short_share)] = True
+    rng.shuffle(short)
     pools = []
     for scene in scenes:
         allowed = set(goal_classes.get(scene.category, {}).get(targets, []))
@@ -312,7 +320,9 @@ def sample_eval_tasks(
         obj, tv = by_class[cls][rng.integers(len(by_class[cls]))]
         field = oracle.field(obj, tv, scene.success_distance)
         geo = field.geodesic[np.asarray(scene.location)[field.starts]]
-        starts = field.starts[(geo >= min_geodesic) & (geo <= max_geodesic)]
+        length = field.action_distance[field.starts] + 1  # in actions, stop included (PROTOCOL.md)
+        wanted = length < 5 if short[len(tasks)] else length >= 5
+        starts = field.starts[(geo >= min_geodesic) & (geo <= max_geodesic) & wanted]
         if not len(starts):
             continue
         tasks.append(NavTask(scene.name, int(starts[rng.integers(len(starts))]), obj, cls, tv))
@@ -336,6 +346,7 @@ def make_default_task_lists(
                 int(params.get("per_list", 250)),
                 seed=int(defn["seed"]) + 10 * k + j,
                 min_geodesic=float(params.get("min_geodesic", 0.0)),
+                short_share=float(params.get("short_share", 0.15)),
                 max_geodesic=float(params.get("max_geodesic", 5.0)),
             )
     return lists
