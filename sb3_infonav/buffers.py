@@ -97,8 +97,8 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
         if view.shape == self.view_shape:
             return view
         raise ValueError(
-            f"info['oracle_next_view'] has shape {view.shape}; expected {self._channel_last_shape} (channel-last, like the env's "
-            f"view_0) or {self.view_shape} (like the stored observations)"
+            f"info['oracle_next_view'] has shape {view.shape}; expected {self._channel_last_shape} (channel-last, "
+            f"like the env's view_0) or {self.view_shape} (like the stored observations)"
         )
 
     def get(self, batch_size: int | None = None) -> Generator[InfoNavRolloutBufferSamples, None, None]:  # type: ignore[override]

@@ -163,12 +163,14 @@ class InfoNavA2C(A2C):
             self.rollout_buffer_class = InfoNavRolloutBuffer
         if not issubclass(self.rollout_buffer_class, InfoNavRolloutBuffer):
             raise TypeError(
-                f"InfoNavA2C stores oracle labels: rollout_buffer_class must subclass InfoNavRolloutBuffer, got {self.rollout_buffer_class}"
+                "InfoNavA2C stores oracle labels: rollout_buffer_class must subclass InfoNavRolloutBuffer, "
+                f"got {self.rollout_buffer_class}"
             )
         super()._setup_model()
         if not hasattr(self.policy, "evaluate_labelled"):
             raise TypeError(
-                f"InfoNavA2C needs a policy with evaluate_labelled() (InfoNavPolicy, TDA3CPolicy), got {type(self.policy).__name__}"
+                "InfoNavA2C needs a policy with evaluate_labelled() (InfoNavPolicy, TDA3CPolicy), "
+                f"got {type(self.policy).__name__}"
             )
 
     def collect_rollouts(
@@ -247,8 +249,9 @@ class InfoNavA2C(A2C):
             missing = [k for k in ORACLE_KEYS if k not in info]
             if missing:
                 raise KeyError(
-                    f"the step info of env {i} has no {missing[0]!r} (its keys: {sorted(info)}). InfoNavA2C trains on the oracle "
-                    f"labels {list(ORACLE_KEYS)} that GraphNavEnv writes into every step info; {_describe_env(env)}. "
+                    f"the step info of env {i} has no {missing[0]!r} (its keys: {sorted(info)}). "
+                    f"InfoNavA2C trains on the oracle labels {list(ORACLE_KEYS)} that GraphNavEnv puts in every step info; "
+                    f"{_describe_env(env)}. "
                     "A wrapper that returns a new info dict drops them: pass them through, or train without labels by setting "
                     "ce_coef=recon_coef=kl_coef=0."
                 )

@@ -140,7 +140,8 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         view_space = observation_space["view_0"]
         if not (is_image_space(view_space, check_channels=False) and is_image_space_channels_first(view_space)):  # type: ignore[arg-type]
             raise ValueError(
-                f"view_0 must be a channel-first uint8 image space (SB3 transposes channel-last ones with VecTransposeImage), got {view_space}"
+                "view_0 must be a channel-first uint8 image space (SB3 transposes channel-last ones with VecTransposeImage), "
+                f"got {view_space}"
             )
         target_space, prev_space = observation_space["target"], observation_space["prev_action"]
         if not isinstance(prev_space, spaces.Discrete):
@@ -182,7 +183,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
 
 
 def split_features(features: th.Tensor, layout: tuple[int, int, int]) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-    """Cut :class:`InfoNavExtractor` features into the view states (N, n_views, state_dim), the goal state, the previous action."""
+    """Cut :class:`InfoNavExtractor` features into view states (N, n_views, state_dim), goal state, previous action."""
     n, s, n_prev = layout
     views, goal, prev = features.split([n * s, s, n_prev], dim=1)
     return views.reshape(-1, n, s), goal, prev

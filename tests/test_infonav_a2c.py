@@ -1,0 +1,156 @@
+"""InfoNavA2C: oracle labels from the step infos, the loss weights, VecEnvs, callbacks and evaluation."""
+
+import numpy as np
+import pytest
+import torch as th
+from cue_env import SMALL_POLICY, CueEnv, DropInfo, cue_of
+from stable_baselines3 import A2C
+from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecTransposeImage
+
+from sb3_infonav import InfoNavA2C, TDA3CPolicy
+from sb3_infonav.buffers import InfoNavRolloutBuffer
+
+
+def make_model(env=None, n_envs=2, **kwargs):
+    env = env if env is not None else make_vec_env(CueEnv, n_envs=n_envs, seed=0)
+    kwargs.setdefault("policy_kwargs", SMALL_POLICY)
+    return InfoNavA2C("MultiInputPolicy", env, seed=0, device="cpu", **kwargs)
+
+
+def collect(model):
+    _, callback = model._setup_learn(model.n_steps * model.n_envs, None)
+    assert model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
+    return model.rollout_buffer
+
+
+def test_labels_are_stored_with_the_observation_they_label():
+    model = make_model(n_envs=3, n_steps=40)
+    assert isinstance(model.env, VecTransposeImage)  # images reach the buffer channel-first, infos stay channel-last
+    buffer = collect(model)
+    assert buffer.episode_starts[1:].any()  # the rollout crosses episode ends
+    # CueEnv's oracle_next_view is the front view of the state acted in, its label the cue drawn in it
+    np.testing.assert_array_equal(buffer.oracle_next_views, buffer.observations["view_0"])
+    cues = np.array([[cue_of(v) for v in step] for step in buffer.observations["view_0"]])
+    np.testing.assert_array_equal(buffer.oracle_actions, cues)
+
+
+def test_buffer_stores_images_as_uint8_and_reports_its_size():
+    model = make_model(n_steps=4)
+    buffer = model.rollout_buffer
+    assert isinstance(buffer, InfoNavRolloutBuffer)
+    assert all(buffer.observations[k].dtype == np.uint8 for k in ("view_0", "view_1", "view_2", "view_3", "target"))
+    assert buffer.oracle_next_views.dtype == np.uint8
+    image_bytes = 6 * 14 * 14 * 3  # 4 views, target, oracle next view
+    assert image_bytes <= buffer.bytes_per_transition < image_bytes + 100
+
+
+def _accuracy_on_fresh_states(model, n=300):
+    env = CueEnv()
+    obs, _ = env.reset(seed=123)
+    correct = 0
+    for _ in range(n):
+        action, _ = model.predict(obs, deterministic=True)
+        correct += int(action) == cue_of(obs["view_0"])
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            obs, _ = env.reset()
+    return correct / n
+
+
+@pytest.mark.parametrize("label_shift", [0, 1])
+def test_label_alignment_behaviour_cloning(label_shift):
+    """BC (ce only) learns the cue from aligned labels; a label shifted by one step carries no information."""
+    env = make_vec_env(CueEnv, n_envs=8, seed=0, env_kwargs=dict(label_shift=label_shift))
+    model = make_model(env, n_steps=4, learning_rate=1e-3, ce_coef=1.0, recon_coef=0.0, kl_coef=0.0, vf_coef=0.0)
+    model.learn(3000)
+    accuracy = _accuracy_on_fresh_states(model)
+    if label_shift == 0:
+        assert accuracy >= 0.95
+    else:
+        assert accuracy < 0.4
+
+
+def test_missing_labels_raise_naming_the_key_and_the_wrapper():
+    env = DummyVecEnv([lambda: DropInfo(CueEnv())])
+    model = make_model(env, n_steps=4)
+    with pytest.raises(KeyError, match=r"oracle_action.*DropInfo"):
+        model.learn(8)
+    # without supervised terms the labels are not needed
+    make_model(
+        DummyVecEnv([lambda: DropInfo(CueEnv())]), n_steps=4, ce_coef=0.0, recon_coef=0.0, kl_coef=0.0, pg_coef=1.0
+    ).learn(8)
+
+
+def _update_after_changing_advantages(pg_coef, scale):
+    model = make_model(n_steps=8, pg_coef=pg_coef)
+    buffer = collect(model)
+    buffer.advantages[:] = scale * np.random.default_rng(0).standard_normal(buffer.advantages.shape)
+    th.manual_seed(0)
+    np.random.seed(0)  # noqa: NPY002 (the buffer shuffles with the legacy global generator)
+    model.train()
+    return th.cat([p.detach().flatten() for p in model.policy.parameters()])
+
+
+def test_advantages_do_not_enter_with_pg_coef_zero():
+    th.testing.assert_close(_update_after_changing_advantages(0.0, 0.0), _update_after_changing_advantages(0.0, 1e6))
+    assert not th.allclose(_update_after_changing_advantages(1.0, 0.0), _update_after_changing_advantages(1.0, 1e6))
+
+
+def test_pg_only_with_the_plain_policy_is_sb3_a2c():
+    """ce = recon = kl = 0, pg = 1 with TDA3CPolicy takes exactly SB3 A2C's update."""
+    params = []
+    for algo in ("sb3", "infonav"):
+        env = make_vec_env(CueEnv, n_envs=2, seed=0)
+        kwargs = dict(
+            n_steps=5,
+            learning_rate=1e-3,
+            ent_coef=0.01,
+            seed=0,
+            device="cpu",
+            policy_kwargs=dict(state_dim=32, controller_arch=(64, 32)),
+        )
+        if algo == "sb3":
+            model = A2C(TDA3CPolicy, env, **kwargs)
+        else:
+            model = InfoNavA2C(TDA3CPolicy, env, ce_coef=0.0, recon_coef=0.0, kl_coef=0.0, pg_coef=1.0, **kwargs)
+        model.learn(30)
+        params.append(th.cat([p.detach().flatten() for p in model.policy.parameters()]))
+    th.testing.assert_close(params[0], params[1])
+
+
+def test_losses_are_logged():
+    model = make_model(n_steps=4)
+    model.learn(8)
+    logged = model.logger.name_to_value
+    for name in ("ce_loss", "recon_loss", "kl_loss", "value_loss", "policy_loss", "oracle_accuracy"):
+        assert f"train/{name}" in logged and np.isfinite(logged[f"train/{name}"])
+
+
+def test_subproc_vec_env_callbacks_evaluate_and_load(tmp_path):
+    env = make_vec_env(CueEnv, n_envs=2, seed=0, vec_env_cls=SubprocVecEnv)
+    try:
+        model = make_model(env, n_steps=4)
+        eval_env = VecTransposeImage(make_vec_env(CueEnv, n_envs=1, seed=1))
+        callbacks = [
+            CheckpointCallback(save_freq=4, save_path=str(tmp_path / "ckpt")),
+            EvalCallback(eval_env, eval_freq=4, n_eval_episodes=2, best_model_save_path=str(tmp_path / "best")),
+        ]
+        model.learn(24, callback=callbacks)
+    finally:
+        env.close()
+    assert list((tmp_path / "ckpt").glob("*.zip")) and (tmp_path / "best" / "best_model.zip").is_file()
+    loaded = InfoNavA2C.load(tmp_path / "best" / "best_model.zip", env=eval_env, device="cpu")
+    mean_reward, _ = evaluate_policy(loaded, eval_env, n_eval_episodes=3)
+    assert np.isfinite(mean_reward)
+    loaded.learn(8)  # a loaded model trains on
+
+
+@pytest.mark.skipif(not th.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda(tmp_path):
+    model = make_model(n_steps=4, device="cuda")
+    model.learn(16)
+    model.save(tmp_path / "m.zip")
+    assert InfoNavA2C.load(tmp_path / "m.zip", device="cuda").policy.device.type == "cuda"
