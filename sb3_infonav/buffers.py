@@ -68,7 +68,7 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
         super().reset()
         for key, obs in self.observations.items():
             dtype = self.observation_space[key].dtype
-            if obs.dtype != dtype:  # SB3 < 2.4 allocated float32 for every key
+            if obs.dtype != dtype:  # older SB3 releases allocated float32 for every key
                 self.observations[key] = np.zeros(obs.shape, dtype=dtype)
         self.oracle_actions = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
         self.oracle_next_views = np.zeros((self.buffer_size, self.n_envs, *self.view_shape), dtype=np.uint8)
