@@ -10,7 +10,7 @@
 
 InfoNav/SynthHouse-v0:
   n_envs: 6
-  n_timesteps: !!float 600000
+  n_timesteps: !!float 250000
   policy: MultiInputPolicy
   n_steps: 10
   learning_rate: 0.0001
@@ -28,7 +28,7 @@ InfoNav/SynthHouse-v0:
   callback:
     - sb3_infonav.callbacks.SceneCurriculum:
         categories: [kitchen, living_room, bedroom, bathroom]
-        stage_timesteps: 100000
+        stage_timesteps: 50000
 
 InfoNav/THOR-v0:
   n_envs: 6
