@@ -1,5 +1,6 @@
 """InfoNavA2C: oracle labels from the step infos, the loss weights, VecEnvs, callbacks and evaluation."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -12,6 +13,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecTran
 
 from sb3_infonav import InfoNavA2C, TDA3CPolicy
 from sb3_infonav.buffers import InfoNavRolloutBuffer
+
+SMOKE_STEPS = 60_000
 
 
 def make_model(env=None, n_envs=2, **kwargs):
@@ -154,3 +157,41 @@ def test_cuda(tmp_path):
     model.learn(16)
     model.save(tmp_path / "m.zip")
     assert InfoNavA2C.load(tmp_path / "m.zip", device="cuda").policy.device.type == "cuda"
+
+
+def _test_house_scores(model, env_kwargs, deterministic, n_episodes=30):
+    """Oracle accuracy per step and success rate of ``model`` on fixed InfoNav/TestHouse-v0 tasks."""
+    env = gym.make("InfoNav/TestHouse-v0", **env_kwargs)
+    agree = steps = successes = 0
+    for episode in range(n_episodes):
+        obs, _ = env.reset(seed=1000 + episode)
+        done = False
+        while not done:
+            action, _ = model.predict(obs, deterministic=deterministic)
+            agree += int(action) == env.unwrapped.oracle_action()
+            steps += 1
+            obs, _, terminated, truncated, info = env.step(int(action))
+            done = terminated or truncated
+        successes += bool(info["is_success"])
+    return agree / steps, successes / n_episodes
+
+
+@pytest.mark.slow
+def test_learning_smoke_on_the_test_house():
+    """A short run of the paper's objective on the test scene beats the untrained policy by a margin."""
+    env_kwargs = dict(resolution=32, targets="known")
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=8, seed=0, env_kwargs=env_kwargs)
+    model = InfoNavA2C(
+        "MultiInputPolicy",
+        env,
+        learning_rate=1e-3,
+        n_steps=5,
+        seed=0,
+        device="cpu",
+        policy_kwargs=dict(state_dim=64, latent_dim=32, controller_arch=(128, 64)),
+    )
+    accuracy_before, success_before = _test_house_scores(model, env_kwargs, deterministic=False)
+    model.learn(SMOKE_STEPS)
+    accuracy_after, success_after = _test_house_scores(model, env_kwargs, deterministic=False)
+    assert accuracy_after >= accuracy_before + 0.15
+    assert success_after >= success_before + 0.1
