@@ -40,6 +40,21 @@ def test_labels_are_stored_with_the_observation_they_label():
     np.testing.assert_array_equal(buffer.oracle_actions, cues)
 
 
+def test_graph_nav_env_labels_predict_the_next_observation():
+    """On the real env: where the agent happened to take the oracle action, the stored x^gt_{t+1} is the next front view."""
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=8, seed=0, env_kwargs=dict(resolution=32))
+    buffer = collect(make_model(env, n_steps=40))
+    acted = buffer.actions[:-1, :, 0] == buffer.oracle_actions[:-1]
+    same_episode = buffer.episode_starts[1:] == 0
+    checked = np.argwhere(acted & same_episode & (buffer.oracle_actions[:-1] != 6))
+    assert len(checked) > 10
+    for t, i in checked:
+        np.testing.assert_array_equal(buffer.oracle_next_views[t, i], buffer.observations["view_0"][t + 1, i])
+    stops = np.argwhere(buffer.oracle_actions == 6)
+    for t, i in stops:  # stop: the next view is the current one
+        np.testing.assert_array_equal(buffer.oracle_next_views[t, i], buffer.observations["view_0"][t, i])
+
+
 def test_buffer_stores_images_as_uint8_and_reports_its_size():
     model = make_model(n_steps=4)
     buffer = model.rollout_buffer
