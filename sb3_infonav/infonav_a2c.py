@@ -98,6 +98,7 @@ class InfoNavA2C(A2C):
     :param rms_prop_eps: RMSprop epsilon
     :param use_rms_prop: RMSprop (alpha 0.99), as the paper; False uses Adam
     :param rollout_buffer_class: an :class:`~sb3_infonav.buffers.InfoNavRolloutBuffer` subclass (the default)
+    :param policy_kwargs: policy kwargs, e.g. an ablation of :data:`~sb3_infonav.policies.ABLATIONS` (copied, never modified)
     :param kwargs: the remaining :class:`~stable_baselines3.A2C` kwargs (``policy_kwargs``, ``tensorboard_log``,
         ``seed``, ``device``, ``verbose``, ...)
     """
@@ -129,6 +130,7 @@ class InfoNavA2C(A2C):
         rms_prop_eps: float = 1e-5,
         use_rms_prop: bool = True,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
         _init_setup_model: bool = True,
         **kwargs: Any,
     ) -> None:
@@ -147,6 +149,8 @@ class InfoNavA2C(A2C):
             rms_prop_eps=rms_prop_eps,
             use_rms_prop=use_rms_prop,
             rollout_buffer_class=rollout_buffer_class,
+            # a copy: A2C writes its optimizer into the dict (which may be a shared one such as TABLE_I's)
+            policy_kwargs=dict(policy_kwargs or {}),
             _init_setup_model=False,
             **kwargs,
         )

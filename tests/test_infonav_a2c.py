@@ -139,6 +139,12 @@ def test_pg_only_with_the_plain_policy_is_sb3_a2c():
     th.testing.assert_close(params[0], params[1])
 
 
+def test_policy_kwargs_of_the_caller_are_not_modified():
+    policy_kwargs = dict(SMALL_POLICY)
+    make_model(policy_kwargs=policy_kwargs)
+    assert policy_kwargs == SMALL_POLICY  # A2C would add its RMSprop settings to the dict it is given
+
+
 def test_losses_are_logged():
     model = make_model(n_steps=4)
     model.learn(8)

@@ -1,6 +1,8 @@
 """InfoNavPolicy, its ablations and the TD-A3C policy: gradient routing of each loss term, ablation switches,
 acting, and save/load round trips."""
 
+import copy
+
 import numpy as np
 import pytest
 import torch as th
@@ -190,7 +192,7 @@ SAVE_LOAD_ROWS = ["Ours", "Ours-FroView", "Ours-NoGen", "Ours-VallinaGen", "TD-A
 
 @pytest.mark.parametrize("row", SAVE_LOAD_ROWS)
 def test_save_load_round_trip_gives_identical_deterministic_actions(tmp_path, row):
-    config = dict(TABLE_I[row])
+    config = copy.deepcopy(TABLE_I[row])
     policy = config.pop("policy")
     policy_kwargs = config.pop("policy_kwargs", {})
     model = make_model(policy_kwargs, policy=policy, learning_rate=1e-3, **config)
