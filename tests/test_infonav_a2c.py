@@ -14,7 +14,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecTran
 from sb3_infonav import InfoNavA2C, TDA3CPolicy
 from sb3_infonav.buffers import InfoNavRolloutBuffer
 
-SMOKE_STEPS = 60_000
+SMOKE_STEPS = 90_000  # about 7 minutes on one core
 
 
 def make_model(env=None, n_envs=2, **kwargs):
@@ -199,7 +199,11 @@ def _test_house_scores(model, env_kwargs, deterministic, n_episodes=30):
 
 @pytest.mark.slow
 def test_learning_smoke_on_the_test_house():
-    """A short run of the paper's objective on the test scene beats the untrained policy by a margin."""
+    """A short run of the paper's objective on the test scene beats the untrained policy by a margin.
+
+    The policy acts by sampling: this early in training the argmax policy still gets caught in loops.
+    Measured on the reference machine: oracle accuracy 0.14 -> 0.5-0.57, success rate 0.0 -> 0.23-0.37.
+    """
     env_kwargs = dict(resolution=32, targets="known")
     env = make_vec_env("InfoNav/TestHouse-v0", n_envs=8, seed=0, env_kwargs=env_kwargs)
     model = InfoNavA2C(
@@ -214,5 +218,5 @@ def test_learning_smoke_on_the_test_house():
     accuracy_before, success_before = _test_house_scores(model, env_kwargs, deterministic=False)
     model.learn(SMOKE_STEPS)
     accuracy_after, success_after = _test_house_scores(model, env_kwargs, deterministic=False)
-    assert accuracy_after >= accuracy_before + 0.15
-    assert success_after >= success_before + 0.1
+    assert accuracy_after >= accuracy_before + 0.2
+    assert success_after >= success_before + 0.15
