@@ -16,6 +16,7 @@ import argparse
 import importlib
 import json
 import re
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -173,6 +174,10 @@ def default_run_dir(env_id: str, algo: str) -> Path:
     return Path("runs") / f"{re.sub(r'[^A-Za-z0-9]+', '_', env_id).strip('_')}_{algo}_{stamp}"
 
 
+def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
 def train(args: argparse.Namespace) -> int:
     if args.resume:
         out = Path(args.resume)
@@ -203,12 +208,17 @@ def train(args: argparse.Namespace) -> int:
     callbacks = build_callbacks(run, out)
     print(f"Training {run['algo']} on {run['env']} for {remaining} steps ({run['n_envs']} envs) -> {out}")
     interrupted = False
+    # a batch scheduler stops a job with SIGTERM: save and exit as on Ctrl-C
+    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # even where the shell started us with SIGINT ignored
     try:
         model.learn(
             remaining, callback=callbacks, progress_bar=not args.no_progress, reset_num_timesteps=reset, tb_log_name="run"
         )
     except KeyboardInterrupt:
         interrupted = True
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     model.save(out / "final_model.zip")
     env.close()
     summary = {"num_timesteps": int(model.num_timesteps), "interrupted": interrupted}
