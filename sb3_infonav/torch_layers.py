@@ -20,6 +20,7 @@ from gymnasium import spaces
 from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
+from torch.nn import functional as F
 from torch.nn.utils.parametrizations import spectral_norm
 
 VIEW_KEYS = ("view_0", "view_1", "view_2", "view_3")
@@ -27,9 +28,12 @@ LOG_VAR_BOUNDS = (-20.0, 4.0)  # keeps exp(log-variance) finite; far outside any
 
 # f's layer sizes. "paper": the authors' network.py for 300x300 images (six 5x5 stride-2 SpectralNorm convs
 # 3 -> 32 -> ... -> 1024, a 3x3 conv, Linear 1024 -> 1024 -> 512). "light": four stride-2 spectral-norm convs
-# 16-32-64-128 for 64x64 images; 3x3 kernels, as 5x5 ones cost this encoder 1.6x the training time on a CPU.
+# 16-32-64-128 for 64x64 images; 3x3 kernels, as 5x5 ones cost this encoder 1.6x the training time on a CPU,
+# and a layer-normalized state (see SpectralConvEncoder).
 ENCODERS: dict[str, dict[str, Any]] = {
-    "light": dict(channels=(16, 32, 64, 128), kernel_size=3, stride=2, padding=1, final_conv=0, hidden=()),
+    "light": dict(
+        channels=(16, 32, 64, 128), kernel_size=3, stride=2, padding=1, final_conv=0, hidden=(), normalize_state=True
+    ),
     "paper": dict(channels=(32, 64, 128, 256, 512, 1024), kernel_size=5, stride=2, padding=1, final_conv=3, hidden=(1024,)),
 }
 
@@ -62,6 +66,10 @@ class SpectralConvEncoder(nn.Module):
     :param padding: their padding
     :param final_conv: kernel of a last plain convolution (the authors' 3x3 conv), 0 for none
     :param hidden: widths of linear layers between the flattened convolution output and the state
+    :param normalize_state: layer-normalize f(x), without learned parameters. Spectral norm keeps the
+        light encoder's states nearly constant across images at initialisation (spread ~0.005 around ~0.02),
+        which stalls learning on a CPU budget (on the test scene, rollout success after 24k steps: 0.12 with
+        normalized states, 0.01 without; one seed each)
     """
 
     def __init__(
@@ -74,8 +82,10 @@ class SpectralConvEncoder(nn.Module):
         padding: int = 1,
         final_conv: int = 0,
         hidden: Sequence[int] = (),
+        normalize_state: bool = False,
     ) -> None:
         super().__init__()
+        self.normalize_state = normalize_state
         c_in = int(image_shape[0])
         convs: list[nn.Module] = []
         for c_out in channels:
@@ -92,7 +102,8 @@ class SpectralConvEncoder(nn.Module):
         self.state_dim = state_dim
 
     def forward(self, images: th.Tensor) -> th.Tensor:
-        return self.head(self.convs(images))
+        state = self.head(self.convs(images))
+        return F.layer_norm(state, (self.state_dim,)) if self.normalize_state else state
 
 
 def make_encoder(encoder: str | Mapping[str, Any], image_shape: Sequence[int], state_dim: int) -> SpectralConvEncoder:
