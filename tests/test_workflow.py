@@ -100,7 +100,21 @@ def test_zoo_configs_are_the_table_i_rows():
     assert (zoo_configs_dir() / "gated_lstm_a3c.yml").is_file()
 
 
+def test_zoo_optimize_samples_the_regularizer_weights(tmp_path, capsys):
+    pytest.importorskip("rl_zoo3")
+    pytest.importorskip("optuna")
+    conf = Path(zoo_configs_dir()) / "infonav_a2c.yml"
+    zoo = ["--algo", "infonav_a2c", "--env", "InfoNav/TestHouse-v0", "--conf-file", str(conf), "--gym-packages", "sb3_infonav"]
+    opt = ["-optimize", "--n-trials", "1", "--n-jobs", "1", "--sampler", "random", "--pruner", "none"]
+    main(["zoo", "train", *zoo, "-n", "40", "-f", str(tmp_path), *opt, "--eval-episodes", "1", "--n-evaluations", "1"])
+    out = capsys.readouterr().out
+    assert "Number of finished trials:  1" in out
+    for name in ("ce_coef", "recon_coef", "kl_coef", "vf_coef", "learning_rate"):
+        assert f"{name}:" in out
+
+
 def test_zoo_train_saves_a_model_that_evaluate_reads(tmp_path):
+    pytest.importorskip("rl_zoo3")
     conf = Path(zoo_configs_dir()) / "infonav_a2c.yml"
     zoo = ["--algo", "infonav_a2c", "--env", "InfoNav/TestHouse-v0", "--conf-file", str(conf), "--gym-packages", "sb3_infonav"]
     assert main(["zoo", "train", *zoo, "-n", "60", "-f", str(tmp_path), "--eval-freq", "-1", "--log-interval", "-1"]) in (
