@@ -246,13 +246,7 @@ class SceneGraph:
                 "meta": self.meta,
             }
             (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
-            if path.exists():
-                old = path.with_name(f".{path.name}.old-{os.getpid()}")
-                path.rename(old)
-                tmp.rename(path)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                tmp.rename(path)
+            replace_directory(tmp, path)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
@@ -302,6 +296,17 @@ class SceneGraph:
             raise SceneCacheError(f"{path}: {e}; {hint}") from None
         scene.meta.setdefault("source", meta.get("source", ""))
         return scene
+
+
+def replace_directory(complete: Path, dest: Path) -> None:
+    """Move the finished directory ``complete`` to ``dest``, replacing an existing one; readers never see a partial one."""
+    if dest.exists():
+        old = dest.with_name(f".{dest.name}.old-{os.getpid()}")
+        dest.rename(old)
+        complete.rename(dest)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        complete.rename(dest)
 
 
 def views_from_rotations(transitions: np.ndarray, view_stride: int = 1) -> np.ndarray:

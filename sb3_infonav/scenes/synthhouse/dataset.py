@@ -29,7 +29,7 @@ import numpy as np
 from sb3_infonav._data import PACKAGE_DATA, data_root, env_definition
 from sb3_infonav.envs.graph_nav_env import NavTask, load_tasks, save_tasks
 from sb3_infonav.envs.oracle import SceneOracle
-from sb3_infonav.scenes.scene_graph import SceneGraph
+from sb3_infonav.scenes.scene_graph import SceneGraph, replace_directory
 from sb3_infonav.scenes.synthhouse.generator import GENERATOR_VERSION, SynthHouseConfig, make_house_scene
 
 DATASET = "synthhouse"
@@ -207,13 +207,7 @@ def generate_dataset(
                 "bytes": directory_size(tmp),
             }
             (tmp / MANIFEST).write_text(json.dumps(manifest, indent=1))
-            if out.exists():
-                old = out.parent / f".{out.name}.old-{os.getpid()}"
-                out.rename(old)
-                tmp.rename(out)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                tmp.rename(out)
+            replace_directory(tmp, out)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
