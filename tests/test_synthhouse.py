@@ -231,7 +231,7 @@ def _tiny_specs() -> list[HouseSpec]:
 
 
 def _generate_in_child(out: str) -> str:
-    # workers=2 in a daemonic pool worker (as in a SubprocVecEnv): it must fall back to rendering in-process
+    # workers=2 in a daemonic pool worker (as in a SubprocVecEnv): it renders in subprocesses of the package's own module
     return str(generate_dataset(out, specs=_tiny_specs(), config=TINY, workers=2, progress=False))
 
 

@@ -17,9 +17,15 @@ import contextlib
 import hashlib
 import json
 import os
+import queue
 import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -54,9 +60,28 @@ class HouseSpec:
     seed: int
 
 
+#: An environment variable naming a JSON file that replaces ``envs/synthhouse.json``: other houses, splits or seeds.
+DEFINITION_ENV = "SB3_INFONAV_SYNTHHOUSE_DEFINITION"
+
+
 def definition() -> dict[str, Any]:
-    """``envs/synthhouse.json``."""
-    return env_definition(DATASET)
+    """``envs/synthhouse.json``, or the file named by ``$SB3_INFONAV_SYNTHHOUSE_DEFINITION``.
+
+    A dataset of another definition has another version, so it lives in a directory of its own and
+    the committed task lists refuse it (its val/test splits sample their tasks with ``tasks=None``).
+    """
+    override = os.environ.get(DEFINITION_ENV)
+    if not override:
+        return env_definition(DATASET)
+    path = Path(override).expanduser()
+    try:
+        defn = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise ValueError(f"${DEFINITION_ENV}={override}: cannot read a SynthHouse definition there ({e})") from e
+    missing = [k for k in ("seed", "categories", "houses_per_category", "splits", "goal_classes") if k not in defn]
+    if missing:
+        raise ValueError(f"${DEFINITION_ENV}={override}: the definition lacks {missing} (see envs/synthhouse.json)")
+    return defn
 
 
 def house_specs(defn: dict[str, Any] | None = None) -> list[HouseSpec]:
@@ -112,27 +137,152 @@ def read_manifest(root: str | os.PathLike[str]) -> dict[str, Any] | None:
     return json.loads(f.read_text())
 
 
+#: Seconds between "still waiting" messages of a process waiting for another one's build.
+LOCK_MESSAGE_INTERVAL = 60.0
+
+
 @contextlib.contextmanager
-def _file_lock(path: Path) -> Iterator[None]:
-    """An exclusive lock between processes (POSIX ``flock``); a no-op where fcntl is missing."""
+def build_lock(path: Path, what: str, poll: float = 0.5) -> Iterator[None]:
+    """An exclusive lock between processes (POSIX ``flock``) that says who holds it.
+
+    The holder writes its pid and host into the lock file. A process that finds the lock taken prints
+    which process builds ``what`` and waits, repeating the message every :data:`LOCK_MESSAGE_INTERVAL`
+    seconds. The kernel releases a ``flock`` when its holder dies, so the lock of a killed builder
+    never blocks anyone. A no-op where fcntl is missing (Windows).
+    """
     try:
         import fcntl
     except ImportError:  # pragma: no cover - Windows
         yield
         return
     with open(path, "a+") as fh:
-        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
         try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            holder = fh.read().strip() or "another process"
+            waited, last = 0.0, -LOCK_MESSAGE_INTERVAL
+            while True:
+                if waited - last >= LOCK_MESSAGE_INTERVAL:
+                    still = "still " if waited else ""
+                    print(
+                        f"sb3-infonav: {still}waiting for {holder} to finish building {what} "
+                        f"({waited:.0f} s so far; lock {path})",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                    last = waited
+                time.sleep(poll)
+                waited += poll
+                try:
+                    fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    continue
+        try:
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"process {os.getpid()} on {socket.gethostname()}")
+            fh.flush()
             yield
         finally:
+            fh.seek(0)
+            fh.truncate()
+            fh.flush()
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
-def _build_house(args: tuple[HouseSpec, SynthHouseConfig, str]) -> tuple[str, int]:
-    spec, config, out = args
+def build_house(
+    spec: HouseSpec, config: SynthHouseConfig, out: str | os.PathLike[str], keep: Callable[[], bool] | None = None
+) -> tuple[str, int]:
+    """Generate, render and save one house into ``out/<name>``; returns its name and number of states.
+
+    :param keep: asked after rendering; when it says False the house is not saved (its builder is gone)
+    """
     scene = make_house_scene(spec.seed, spec.category, name=spec.name, split=spec.split, config=config)
+    if keep is not None and not keep():
+        raise SystemExit(1)
     scene.save(Path(out) / spec.name, source=f"SynthHouse generator v{GENERATOR_VERSION}, seed {spec.seed}")
     return spec.name, scene.num_states
+
+
+def _package_parent() -> str:
+    """The directory holding the ``sb3_infonav`` package, so a worker imports this very copy of it."""
+    return str(Path(__file__).resolve().parents[3])
+
+
+def _render_in_subprocesses(
+    specs: Sequence[HouseSpec], config: SynthHouseConfig, out: Path, workers: int, done: Callable[[str, int], None]
+) -> None:
+    """Render houses in ``workers`` subprocesses of :mod:`build_worker`, handing out one house at a time.
+
+    The workers start from this package's module, not from the caller's ``__main__`` (see
+    :mod:`sb3_infonav.scenes.synthhouse.build_worker`), so this works from any caller: an unguarded
+    script, ``python -c``, a notebook, a daemonic SubprocVecEnv worker.
+    """
+    jobs: queue.Queue[HouseSpec] = queue.Queue()
+    for s in specs:
+        jobs.put(s)
+    results: queue.Queue[tuple[str, int] | BaseException] = queue.Queue()
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([_package_parent()] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    env.setdefault("OMP_NUM_THREADS", "1")
+    procs: list[subprocess.Popen[str]] = []
+    config_json = asdict(config)
+
+    def feed(proc: subprocess.Popen[str], log: Any) -> None:
+        try:
+            assert proc.stdin is not None and proc.stdout is not None
+            while True:
+                try:
+                    spec = jobs.get_nowait()
+                except queue.Empty:
+                    break
+                proc.stdin.write(json.dumps({"spec": asdict(spec), "config": config_json}) + "\n")
+                proc.stdin.flush()
+                line = proc.stdout.readline()
+                if not line:
+                    proc.wait()
+                    log.seek(0)
+                    tail = log.read()[-3000:]
+                    raise RuntimeError(
+                        f"SynthHouse worker (pid {proc.pid}) exited with {proc.returncode} rendering {spec.name}:\n{tail}"
+                    )
+                r = json.loads(line)
+                results.put((r["name"], int(r["num_states"])))
+            proc.stdin.close()
+            proc.wait()
+        except BaseException as e:  # handed to the main thread, which raises it
+            results.put(e)
+
+    threads = []
+    try:
+        for _ in range(min(workers, len(specs))):
+            log = tempfile.TemporaryFile("w+")
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "sb3_infonav.scenes.synthhouse.build_worker", str(out)],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=log,
+                text=True,
+                env=env,
+            )
+            procs.append(proc)
+            t = threading.Thread(target=feed, args=(proc, log), daemon=True)
+            t.start()
+            threads.append(t)
+        for _ in range(len(specs)):
+            r = results.get()
+            if isinstance(r, BaseException):
+                raise r
+            done(*r)
+        for t in threads:
+            t.join()
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
 
 
 def directory_size(path: str | os.PathLike[str]) -> int:
@@ -165,38 +315,31 @@ def generate_dataset(
     if read_manifest(out) is not None and not force:
         return out
     out.parent.mkdir(parents=True, exist_ok=True)
-    with _file_lock(out.parent / f".{out.name}.lock"):
+    with build_lock(out.parent / f".{out.name}.lock", f"the SynthHouse dataset in {out}"):
         if read_manifest(out) is not None and not force:
             return out  # another process built it while this one waited
+        for stale in out.parent.glob(f".{out.name}.tmp-*"):
+            shutil.rmtree(stale, ignore_errors=True)  # left by a builder that was killed
         tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-        shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir()
         try:
             start = time.perf_counter()
-            jobs = [(s, config, str(tmp)) for s in specs]
             workers = min(4, os.cpu_count() or 1) if workers is None else max(1, int(workers))
-            import multiprocessing as mp
-
-            if mp.current_process().daemon:
-                workers = 1  # a SubprocVecEnv worker is daemonic and may not start processes of its own
             states: dict[str, int] = {}
-            bar = tqdm(total=len(jobs), desc="SynthHouse", unit="house", disable=not progress)
-            if workers == 1 or len(jobs) == 1:
-                results: Iterator[tuple[str, int]] = map(_build_house, jobs)
-                pool = None
-            else:
-                # spawn, not fork: the parent may hold torch's thread pools
-                pool = mp.get_context("spawn").Pool(workers)
-                results = pool.imap_unordered(_build_house, jobs)
+            bar = tqdm(total=len(specs), desc="SynthHouse", unit="house", disable=not progress)
+
+            def done(name: str, n: int) -> None:
+                states[name] = n
+                bar.update(1)
+
             try:
-                for name, n in results:
-                    states[name] = n
-                    bar.update(1)
+                if workers == 1 or len(specs) == 1:
+                    for spec in specs:
+                        done(*build_house(spec, config, tmp))
+                else:
+                    _render_in_subprocesses(specs, config, tmp, workers, done)
             finally:
                 bar.close()
-                if pool is not None:
-                    pool.close()
-                    pool.join()
             manifest = {
                 "dataset": DATASET,
                 "generator_version": GENERATOR_VERSION,
