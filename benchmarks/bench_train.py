@@ -1,12 +1,17 @@
-"""Training throughput of InfoNavA2C against plain SB3 A2C with the same encoder (not a test; numbers vary by machine).
+"""Training throughput of InfoNavA2C against plain SB3 A2C (not a test; numbers vary by machine).
 
-    python benchmarks/bench_train.py [--env InfoNav/TestHouse-v0] [--n-envs 6] [--steps 1200] [--repeats 5]
+    python benchmarks/bench_train.py [--env InfoNav/SynthHouse-v0] [--n-envs 6] [--steps 1200] [--repeats 5]
+        [--policy-kwargs "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128))"] [--json FILE]
 
-Both algorithms train on the same env with the same n_envs, n_steps and encoder f: InfoNavA2C with
-InfoNavPolicy and its full loss (one extra encoding per sample, f(x^gt_{t+1}), in the same pass of f),
-SB3's A2C with TDA3CPolicy (f, fusion and controller without imagination) and SB3's own rollout buffer.
-The repeats alternate between the two so that a slow phase of a shared machine hits both alike; the
-report is the median samples/s of each, their ratio, and the rollout buffers' bytes per transition.
+Three models train on the same env with the same n_envs and n_steps:
+- InfoNavA2C with InfoNavPolicy and its full loss (f also encodes x^gt_{t+1}, and each distinct image of a
+  batch once);
+- SB3's ``A2C("MultiInputPolicy")``: NatureCNN per image key (CombinedExtractor), SB3's own buffer;
+- SB3's A2C with TDA3CPolicy (the same f as InfoNavA2C, fusion and controller without imagination).
+
+The repeats alternate between the models so that a slow phase of a shared machine hits all alike; the
+report is the median samples/s of each, the ratios, the split of InfoNavA2C's time (env, acting forward,
+training forward, backward, optimizer, the rest) and the rollout buffers' bytes per transition.
 """
 
 from __future__ import annotations
@@ -14,9 +19,9 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 
-import numpy as np
 import torch as th
 from stable_baselines3 import A2C
 from stable_baselines3.common.env_util import make_vec_env
@@ -36,6 +41,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=1200, help="samples per timed repeat")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--encoder", default="light")
+    p.add_argument("--policy-kwargs", default="dict()", help="InfoNavPolicy / TDA3CPolicy kwargs (a dict expression)")
     p.add_argument("--threads", type=int, default=2, help="torch threads")
     p.add_argument("--subproc", action="store_true", help="SubprocVecEnv instead of DummyVecEnv")
     p.add_argument("--device", default="cpu")
@@ -45,19 +51,16 @@ def main() -> None:
 
     vec_env_cls = SubprocVecEnv if args.subproc else DummyVecEnv
     common = dict(n_steps=args.n_steps, seed=0, device=args.device, learning_rate=1e-4)
+    extra = eval(args.policy_kwargs, {"dict": dict})
+    tda3c_kwargs = {k: v for k, v in extra.items() if k in ("state_dim", "controller_arch")}
+
+    def env():
+        return make_vec_env(args.env, args.n_envs, seed=0, env_kwargs={"resolution": args.resolution}, vec_env_cls=vec_env_cls)
+
     models = {
-        "InfoNavA2C": InfoNavA2C(
-            "MultiInputPolicy",
-            make_vec_env(args.env, args.n_envs, seed=0, env_kwargs={"resolution": args.resolution}, vec_env_cls=vec_env_cls),
-            policy_kwargs={"encoder": args.encoder},
-            **common,
-        ),
-        "A2C": A2C(
-            TDA3CPolicy,
-            make_vec_env(args.env, args.n_envs, seed=0, env_kwargs={"resolution": args.resolution}, vec_env_cls=vec_env_cls),
-            policy_kwargs={"encoder": args.encoder},
-            **common,
-        ),
+        "InfoNavA2C": InfoNavA2C("MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **common),
+        "A2C-MultiInput": A2C("MultiInputPolicy", env(), **common),
+        "A2C-TDA3C": A2C(TDA3CPolicy, env(), policy_kwargs={"encoder": args.encoder, **tda3c_kwargs}, **common),
     }
     batch = args.n_envs * args.n_steps
     steps = max(batch, args.steps // batch * batch)
@@ -70,6 +73,7 @@ def main() -> None:
         n_params = sum(p.numel() for p in model.policy.parameters())
         print(f"  {name:11s} {type(model.policy).__name__}: {n_params / 1e6:.2f} M parameters")
         model.learn(2 * batch)  # warm-up: allocations, first-call overheads
+    split = time_split(models["InfoNavA2C"])
 
     rates: dict[str, list[float]] = {name: [] for name in models}
     for _ in range(args.repeats):
@@ -79,22 +83,71 @@ def main() -> None:
             rates[name].append(steps / (time.perf_counter() - t0))
 
     medians = {name: statistics.median(r) for name, r in rates.items()}
-    ratio = medians["InfoNavA2C"] / medians["A2C"]
+    ratios = {name: medians["InfoNavA2C"] / medians[name] for name in models if name != "InfoNavA2C"}
     buffers = {name: rollout_bytes_per_transition(model.rollout_buffer) for name, model in models.items()}
-    obs_space = models["A2C"].observation_space
-    float32_obs = sum(4 * int(np.prod(space.shape)) for space in obs_space.spaces.values())  # type: ignore[attr-defined]
     print("training samples/s (median of repeats; all repeats):")
     for name in models:
-        print(f"  {name:11s} {medians[name]:8.1f}   [{', '.join(f'{r:.1f}' for r in rates[name])}]")
-    print(f"  ratio InfoNavA2C / A2C: {ratio:.3f} (target >= 0.75)")
-    print("rollout buffer bytes per transition:")
-    print(f"  InfoNavRolloutBuffer (uint8 images + oracle labels): {buffers['InfoNavA2C']:.0f}")
-    print(f"  SB3 {type(models['A2C'].rollout_buffer).__name__} (observations in their space dtype): {buffers['A2C']:.0f}")
-    print(f"  observations alone, if stored as float32 (older SB3 releases): {float32_obs}")
+        print(f"  {name:15s} {medians[name]:8.1f}   [{', '.join(f'{r:.1f}' for r in rates[name])}]")
+    for name, r in ratios.items():
+        print(f"  ratio InfoNavA2C / {name}: {r:.2f}")
+    total = split.pop("total")
+    shares = {k: v / total for k, v in split.items()}
+    print("InfoNavA2C time split over all timed repeats: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in shares.items()))
+    print("rollout buffer bytes per transition: " + ", ".join(f"{k} {v:.0f}" for k, v in buffers.items()))
     if args.json:
         with open(args.json, "w") as f:
-            results = {"samples_per_s": rates, "median": medians, "ratio": ratio, "bytes_per_transition": buffers}
-            json.dump({"args": vars(args), **results}, f, indent=1)
+            results = {"samples_per_s": rates, "median": medians, "ratios": ratios, "time_split": shares}
+            json.dump(
+                {
+                    "command": "python benchmarks/bench_train.py " + " ".join(sys.argv[1:]),
+                    "args": vars(args),
+                    **results,
+                    "bytes_per_transition": buffers,
+                },
+                f,
+                indent=1,
+            )
+
+
+def time_split(model: InfoNavA2C) -> dict[str, float]:
+    """Wrap the parts of an InfoNavA2C update with timers; the dict fills as the model learns."""
+    t = {"env": 0.0, "acting forward": 0.0, "training forward": 0.0, "backward": 0.0, "optimizer": 0.0, "rest": 0.0}
+    t["total"] = 0.0
+
+    def timed(fn, key):
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                t[key] += time.perf_counter() - t0
+
+        return wrapper
+
+    model.env.step = timed(model.env.step, "env")
+    model.policy.forward = timed(model.policy.forward, "acting forward")
+    model.loss_terms = timed(model.loss_terms, "training forward")
+    step = model.policy.optimizer.step
+    model.policy.optimizer.step = timed(step, "optimizer")
+    train = model.train
+    learn = model.learn
+
+    def train_wrapper():
+        t0 = time.perf_counter()
+        before = t["training forward"] + t["optimizer"]
+        train()
+        t["backward"] += time.perf_counter() - t0 - (t["training forward"] + t["optimizer"] - before)
+
+    def learn_wrapper(*a, **k):
+        t0 = time.perf_counter()
+        out = learn(*a, **k)
+        t["total"] += time.perf_counter() - t0
+        t["rest"] = t["total"] - sum(v for key, v in t.items() if key not in ("total", "rest"))
+        return out
+
+    model.train = train_wrapper
+    model.learn = learn_wrapper
+    return t
 
 
 if __name__ == "__main__":

@@ -24,6 +24,8 @@ class InfoNavRolloutBufferSamples(NamedTuple):
     returns: th.Tensor
     oracle_actions: th.Tensor  # a^gt_t, long, -1 where the oracle has no label
     oracle_next_views: th.Tensor  # x^gt_{t+1}, uint8, laid out like the observation's view_0
+    oracle_shortest_actions: th.Tensor  # bitmask of every shortest first action, long (1 << a^gt_t without the info key)
+    goal_in_views: th.Tensor  # bitmask of the views showing the goal object, long, -1 where the env does not say
 
 
 class InfoNavRolloutBuffer(DictRolloutBuffer):
@@ -71,6 +73,8 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             if obs.dtype != dtype:  # older SB3 releases allocated float32 for every key
                 self.observations[key] = np.zeros(obs.shape, dtype=dtype)
         self.oracle_actions = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
+        self.oracle_shortest_actions = np.zeros((self.buffer_size, self.n_envs), dtype=np.int64)
+        self.goal_in_views = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
         self.oracle_next_views = np.zeros((self.buffer_size, self.n_envs, *self.view_shape), dtype=np.uint8)
 
     def add(self, *args: Any, infos: Sequence[dict[str, Any]] | None = None, **kwargs: Any) -> None:
@@ -84,6 +88,11 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             for i, info in enumerate(infos):
                 label = info.get("oracle_action")
                 self.oracle_actions[self.pos, i] = -1 if label is None else int(label)
+                shortest = info.get("oracle_shortest_actions")
+                if shortest is None:  # an env that reports one label: the set of that label alone
+                    shortest = 0 if label is None or label < 0 else 1 << int(label)
+                self.oracle_shortest_actions[self.pos, i] = shortest
+                self.goal_in_views[self.pos, i] = info.get("goal_in_views", -1)
                 view = info.get("oracle_next_view")
                 if view is not None:
                     np.copyto(self.oracle_next_views[self.pos, i], self._as_observation_layout(np.asarray(view)))
@@ -104,6 +113,8 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
     def get(self, batch_size: int | None = None) -> Generator[InfoNavRolloutBufferSamples, None, None]:  # type: ignore[override]
         if not self.generator_ready:  # the base generator flattens its own arrays on its first step
             self.oracle_actions = self.swap_and_flatten(self.oracle_actions)
+            self.oracle_shortest_actions = self.swap_and_flatten(self.oracle_shortest_actions)
+            self.goal_in_views = self.swap_and_flatten(self.goal_in_views)
             self.oracle_next_views = self.swap_and_flatten(self.oracle_next_views)
         yield from super().get(batch_size)  # type: ignore[misc]
 
@@ -112,6 +123,8 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             *super()._get_samples(batch_inds, env),
             oracle_actions=self.to_torch(self.oracle_actions[batch_inds].flatten()),
             oracle_next_views=self.to_torch(self.oracle_next_views[batch_inds]),
+            oracle_shortest_actions=self.to_torch(self.oracle_shortest_actions[batch_inds].flatten()),
+            goal_in_views=self.to_torch(self.goal_in_views[batch_inds].flatten()),
         )
 
     @property

@@ -74,8 +74,11 @@ class NavEvalCallback(BaseCallback):
     :param n_episodes: validation tasks
     :param eval_freq: evaluate every this many calls (env steps / n_envs)
     :param run_dir: where ``best_model.zip`` and ``evaluations.json`` go
-    :param deterministic: act with the most likely action
+    :param deterministic: act with the most likely action (and z at the posterior mean); False samples both,
+        as the paper and the authors evaluate, and as the policy is trained to act
     :param seed: seed of the task list and of the evaluation
+    :param train_env_kwargs: when given, also evaluate on a fixed task list of the training houses with these env
+        kwargs (``eval/train_success_rate``), for the train/validation gap of the learning curves
     """
 
     def __init__(
@@ -85,12 +88,15 @@ class NavEvalCallback(BaseCallback):
         n_episodes: int = 100,
         eval_freq: int = 10_000,
         run_dir: str | Path = ".",
-        deterministic: bool = True,
+        deterministic: bool = False,
         seed: int = 0,
         verbose: int = 1,
+        train_env_kwargs: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(verbose)
         self.env_id, self.env_kwargs = env_id, dict(env_kwargs or {})
+        self.train_env_kwargs = None if train_env_kwargs is None else dict(train_env_kwargs)
+        self._train_tasks: list[Any] | None = None
         self.n_episodes, self.eval_freq, self.deterministic, self.seed = n_episodes, eval_freq, deterministic, seed
         self.run_dir = Path(run_dir)
         self.best_success_rate = -1.0
@@ -104,6 +110,10 @@ class NavEvalCallback(BaseCallback):
         env = make_env(self.env_id, self.env_kwargs)
         self._tasks = sample_tasks(env, self.n_episodes, seed=self.seed)
         env.close()
+        if self.train_env_kwargs is not None:
+            env = make_env(self.env_id, self.train_env_kwargs)
+            self._train_tasks = sample_tasks(env, self.n_episodes, seed=self.seed)
+            env.close()
         log = self.run_dir / "evaluations.json"
         if log.is_file():  # a resumed run keeps its history and its best score
             self.history = json.loads(log.read_text())
@@ -132,13 +142,26 @@ class NavEvalCallback(BaseCallback):
         for key, name in (("sr", "success_rate"), ("spl", "spl"), ("sr_long", "success_rate_long"), ("spl_long", "spl_long")):
             if s.get(key) is not None:
                 self.logger.record(f"eval/{name}", s[key])
+        if self._train_tasks is not None:
+            train = evaluate(
+                self.env_id,
+                self._train_tasks,
+                ModelPolicy(self.model, deterministic=self.deterministic),
+                env_kwargs=self.train_env_kwargs,
+                seed=self.seed,
+                progress=False,
+            ).summary
+            row.update(train_success_rate=train["sr"], train_spl=train["spl"])
+            self.logger.record("eval/train_success_rate", train["sr"])
+            self.logger.record("eval/train_spl", train["spl"])
         if self._is_best(row["success_rate"], row["spl"]):
             self.model.save(self.run_dir / "best_model.zip")
             row["best"] = True
         self.history.append(row)
         (self.run_dir / "evaluations.json").write_text(json.dumps(self.history, indent=1))
         if self.verbose:
-            print(f"Eval at {self.num_timesteps} steps: SR {row['success_rate']:.3f} SPL {row['spl']:.3f}")
+            train = f"; train houses SR {row['train_success_rate']:.3f}" if "train_success_rate" in row else ""
+            print(f"Eval at {self.num_timesteps} steps: SR {row['success_rate']:.3f} SPL {row['spl']:.3f}{train}")
         return row
 
     def _on_step(self) -> bool:

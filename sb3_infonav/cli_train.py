@@ -156,6 +156,7 @@ def build_callbacks(run: dict[str, Any], out: Path) -> list[Any]:
     callbacks.append(CheckpointCallback(every, str(out / "checkpoints"), name_prefix="model"))
     if run["eval_freq"] > 0:
         env_kwargs = {**(hp.get("env_kwargs") or {}), "split": "val", **(hp.get("eval_env_kwargs") or {})}
+        train_env_kwargs = {**(hp.get("env_kwargs") or {}), "split": "train"}
         callbacks.append(
             NavEvalCallback(
                 run["env"],
@@ -164,6 +165,7 @@ def build_callbacks(run: dict[str, Any], out: Path) -> list[Any]:
                 eval_freq=max(1, run["eval_freq"] // run["n_envs"]),
                 run_dir=out,
                 seed=run["seed"],
+                train_env_kwargs=train_env_kwargs if run.get("eval_train", True) else None,
             )
         )
     return callbacks

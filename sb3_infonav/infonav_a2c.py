@@ -8,7 +8,14 @@ The loss of one update, each term computed once on the rollout batch:
   + omega * (R_t - v(x_t, g))^2                          value (vf_coef)
   + pg_coef * A2C policy gradient + ent_coef * entropy   (0 in the paper; 1 and 0.01 give TD-A3C)
 
-a^gt_t and x^gt_{t+1} are read from the step infos of the env (``oracle_action``, ``oracle_next_view``).
+a^gt_t and x^gt_{t+1} are read from the step infos of the env (``oracle_action``, ``oracle_next_view``,
+``oracle_shortest_actions``).
+
+Scale of the terms (``loss_reduction``): the paper gives alpha 1, beta 0.01, gamma 1e-4 and leaves the
+reduction open; the authors' code averages the squared error and the KL over their dimensions
+(``0.1 * MSELoss() + 1e-4 * KL``, both means). With ``"mean"`` (the default) beta and gamma weigh
+per-dimension means; with ``"sum"`` they weigh sums over the state_dim / latent_dim dimensions, which is
+the same objective as ``"mean"`` with beta * state_dim and gamma * latent_dim.
 """
 
 from __future__ import annotations
@@ -58,7 +65,9 @@ class LossTerms:
     :param value_loss: L_v, (R_t - v)^2
     :param policy_loss: the A2C policy-gradient loss -A_t log pi(a_t)
     :param entropy_loss: minus the mean entropy
-    :param oracle_accuracy: share of labelled states where the most likely action is a^gt_t
+    :param visibility_loss: binary cross-entropy of the per-view "goal visible" logits to the dataset's labels
+    :param oracle_accuracy: share of labelled states where the most likely action is a shortest one (one of
+        ``oracle_shortest_actions``; a^gt_t itself for an env that gives only it)
     """
 
     ce_loss: th.Tensor
@@ -68,6 +77,7 @@ class LossTerms:
     policy_loss: th.Tensor
     entropy_loss: th.Tensor
     oracle_accuracy: th.Tensor
+    visibility_loss: th.Tensor
 
 
 class InfoNavA2C(A2C):
@@ -91,6 +101,16 @@ class InfoNavA2C(A2C):
     :param vf_coef: omega, weight of the value loss
     :param pg_coef: weight of the A2C policy-gradient loss (the paper has none)
     :param ent_coef: entropy bonus weight
+    :param visibility_coef: weight of an auxiliary binary cross-entropy: from each view fused with the target, is the
+        goal object visible in that view (``info["goal_in_views"]``, from the dataset's visible-object sets). Not in
+        the paper; it supervises the view/target matching that navigation rests on
+    :param ce_target: ``"shortest_actions"`` maximizes the probability of the set of shortest first actions,
+        log sum_{a in A*} pi(a | x_t, g) (most states have two or more, and no image tells which has the lowest id);
+        ``"oracle_action"`` is the cross-entropy to the single label a^gt_t (ties broken to the lowest id)
+    :param loss_reduction: ``"mean"`` or ``"sum"`` over the dimensions of the reconstruction and KL terms (see the
+        module docstring)
+    :param grad_share_interval: every this many updates, log each weighted term's share of the gradient norm on
+        f (``train/grad_share_*``; one extra backward pass per term); 0 never
     :param detach_recon_target: stop the gradient at f(x^gt_{t+1}): the reconstruction trains the imagination to
         reach the state of the true next view rather than f to meet the generated state (which would also
         reward collapsing f). False lets the gradient into f through the target as well.
@@ -125,6 +145,10 @@ class InfoNavA2C(A2C):
         vf_coef: float = 0.5,
         pg_coef: float = 0.0,
         ent_coef: float = 0.0,
+        visibility_coef: float = 0.0,
+        ce_target: str = "shortest_actions",
+        loss_reduction: str = "mean",
+        grad_share_interval: int = 100,
         detach_recon_target: bool = True,
         max_grad_norm: float = 0.5,
         rms_prop_eps: float = 1e-5,
@@ -135,6 +159,12 @@ class InfoNavA2C(A2C):
         **kwargs: Any,
     ) -> None:
         self.ce_coef, self.recon_coef, self.kl_coef, self.pg_coef = ce_coef, recon_coef, kl_coef, pg_coef
+        if ce_target not in ("shortest_actions", "oracle_action"):
+            raise ValueError(f"ce_target must be 'shortest_actions' or 'oracle_action', got {ce_target!r}")
+        if loss_reduction not in ("mean", "sum"):
+            raise ValueError(f"loss_reduction must be 'mean' or 'sum', got {loss_reduction!r}")
+        self.ce_target, self.loss_reduction, self.grad_share_interval = ce_target, loss_reduction, int(grad_share_interval)
+        self.visibility_coef = visibility_coef
         self.detach_recon_target = detach_recon_target
         super().__init__(
             policy,
@@ -160,7 +190,7 @@ class InfoNavA2C(A2C):
     @property
     def needs_oracle_labels(self) -> bool:
         """Whether a term of the loss reads a^gt_t or x^gt_{t+1}."""
-        return bool(self.ce_coef or self.recon_coef or self.kl_coef)
+        return bool(self.ce_coef or self.recon_coef or self.kl_coef or self.visibility_coef)
 
     def _setup_model(self) -> None:
         if self.rollout_buffer_class is None:
@@ -277,10 +307,22 @@ class InfoNavA2C(A2C):
         )
         values = out.values.flatten()
 
-        # E_1: predictive control, -log p(a^gt_t | f(x_t), s_{t+1}, a_{t-1})
-        ce_loss = _masked_mean(F.cross_entropy(out.logits, a_gt.clamp(min=0), reduction="none"), labelled)
-        oracle_accuracy = _masked_mean((out.logits.argmax(dim=1) == a_gt).float(), labelled).detach()
+        # E_1: predictive control, -log pi(A* | f(x_t), s_{t+1}, a_{t-1}) for the set A* of shortest first actions
+        # (its lowest id alone with ce_target="oracle_action")
+        log_pi = F.log_softmax(out.logits, dim=1)
+        shortest = (batch.oracle_shortest_actions.long().unsqueeze(1) >> th.arange(log_pi.shape[1], device=log_pi.device)) & 1
+        shortest = shortest.bool() & (labelled.unsqueeze(1) > 0)
+        if self.ce_target == "shortest_actions":
+            target = shortest | F.one_hot(a_gt.clamp(min=0), log_pi.shape[1]).bool()  # never an empty set where labelled
+            ce = -th.logsumexp(log_pi.masked_fill(~target, float("-inf")), dim=1)
+        else:
+            ce = -log_pi.gather(1, a_gt.clamp(min=0).unsqueeze(1)).squeeze(1)
+        ce_loss = _masked_mean(th.where(labelled > 0, ce, th.zeros_like(ce)), labelled)
+        greedy = out.logits.argmax(dim=1)
+        hit = shortest.gather(1, greedy.unsqueeze(1)).squeeze(1) | (greedy == a_gt)
+        oracle_accuracy = _masked_mean(hit.float(), labelled).detach()
 
+        reduce = (lambda x: x.mean(dim=1)) if self.loss_reduction == "mean" else (lambda x: x.sum(dim=1))
         zero = values.new_zeros(())
         recon_loss = kl_loss = zero
         imagination = out.imagination
@@ -288,13 +330,22 @@ class InfoNavA2C(A2C):
             if out.target_state is not None:
                 # E_2: ||s_{t+1} - f(x^gt_{t+1})||^2 for the posterior's s_{t+1} and, as in the authors' code, for the
                 # prior's (the generator is shared, so p(z | x_t, a^gt_t) learns the action-conditioned dynamics)
-                sq_err = (imagination.next_state - out.target_state).pow(2).sum(dim=1)
+                sq_err = reduce((imagination.next_state - out.target_state).pow(2))
                 if imagination.prior_next_state is not None:
-                    sq_err = sq_err + (imagination.prior_next_state - out.target_state).pow(2).sum(dim=1)
+                    sq_err = sq_err + reduce((imagination.prior_next_state - out.target_state).pow(2))
                 recon_loss = _masked_mean(sq_err, labelled)
             if imagination.posterior is not None and imagination.prior is not None:
                 # E_3: KL(q(z | x_t, g) || p(z | f(x_t), a^gt_t)), closed form in the log-variances
-                kl_loss = _masked_mean(gaussian_kl(*imagination.posterior, *imagination.prior), labelled)
+                kl_loss = _masked_mean(reduce(gaussian_kl(*imagination.posterior, *imagination.prior)), labelled)
+
+        # auxiliary: is the goal visible in view k (bit k of goal_in_views; -1 where the env gives no label)
+        visibility_loss = zero
+        if out.goal_logits is not None:
+            known = batch.goal_in_views.long() >= 0
+            k = th.arange(out.goal_logits.shape[1], device=out.goal_logits.device)
+            visible = ((batch.goal_in_views.long().clamp(min=0).unsqueeze(1) >> k) & 1).float()
+            bce = F.binary_cross_entropy_with_logits(out.goal_logits, visible, reduction="none").mean(dim=1)
+            visibility_loss = _masked_mean(bce, known.float())
 
         # L_v with the n-step returns of the rollout (gae_lambda = 1)
         value_loss = F.mse_loss(batch.returns, values)
@@ -303,34 +354,62 @@ class InfoNavA2C(A2C):
             advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
         policy_loss = -(advantages * out.log_prob).mean()
         entropy_loss = -out.entropy.mean()
-        return LossTerms(ce_loss, recon_loss, kl_loss, value_loss, policy_loss, entropy_loss, oracle_accuracy)
+        return LossTerms(ce_loss, recon_loss, kl_loss, value_loss, policy_loss, entropy_loss, oracle_accuracy, visibility_loss)
+
+    def weighted_terms(self, terms: LossTerms) -> dict[str, th.Tensor]:
+        """The terms of L that their weights switch on, each times its weight (the advantages cannot enter with pg_coef 0)."""
+        weights = {
+            "ce_loss": self.ce_coef,
+            "recon_loss": self.recon_coef,
+            "kl_loss": self.kl_coef,
+            "value_loss": self.vf_coef,
+            "policy_loss": self.pg_coef,
+            "entropy_loss": self.ent_coef,
+            "visibility_loss": self.visibility_coef,
+        }
+        return {name: w * getattr(terms, name) for name, w in weights.items() if w}
+
+    def gradient_step(self, batch: InfoNavRolloutBufferSamples) -> tuple[LossTerms, th.Tensor]:
+        """One optimizer step of L = alpha E_1 + beta E_2 + gamma E_3 + omega L_v (+ pg, entropy) on ``batch``."""
+        terms = self.loss_terms(batch)
+        weighted = self.weighted_terms(terms)
+        loss = th.stack(list(weighted.values())).sum()
+        if self.grad_share_interval and self._n_updates % self.grad_share_interval == 0:
+            self._log_grad_shares(weighted)
+        self.policy.optimizer.zero_grad()
+        loss.backward()
+        th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+        self.policy.optimizer.step()
+        return terms, loss
+
+    def _log_grad_shares(self, weighted: dict[str, th.Tensor]) -> None:
+        """Each weighted term's gradient norm on f as a share of their sum, so that a swamped term is visible."""
+        params = [p for p in self.policy.features_extractor.parameters() if p.requires_grad]
+        norms = {}
+        for name, term in weighted.items():
+            if not term.requires_grad:
+                continue
+            grads = th.autograd.grad(term, params, retain_graph=True, allow_unused=True)
+            norms[name] = th.sqrt(sum((g.pow(2).sum() for g in grads if g is not None), th.zeros(()))).item()
+        total = sum(norms.values()) or 1.0
+        for name, norm in norms.items():
+            self.logger.record(f"train/grad_share_{name.removesuffix('_loss')}", norm / total)
+            self.logger.record(f"train/grad_norm_f_{name.removesuffix('_loss')}", norm)
 
     def train(self) -> None:
-        """One gradient step on the rollout: L = alpha E_1 + beta E_2 + gamma E_3 + omega L_v (+ pg, entropy)."""
+        """One gradient step on the rollout (see :meth:`gradient_step`)."""
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
 
         for batch in self.rollout_buffer.get(batch_size=None):
-            terms = self.loss_terms(batch)
-            loss = self.ce_coef * terms.ce_loss + self.recon_coef * terms.recon_loss + self.kl_coef * terms.kl_loss
-            loss = loss + self.vf_coef * terms.value_loss
-            # only add the terms whose weight is set, so that e.g. the advantages cannot enter with pg_coef = 0
-            if self.pg_coef:
-                loss = loss + self.pg_coef * terms.policy_loss
-            if self.ent_coef:
-                loss = loss + self.ent_coef * terms.entropy_loss
-
-            self.policy.optimizer.zero_grad()
-            loss.backward()
-            th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
-            self.policy.optimizer.step()
+            terms, loss = self.gradient_step(batch)
 
         self._n_updates += 1
         explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/explained_variance", explained_var)
         self.logger.record("train/loss", loss.item())
-        for name in ("ce_loss", "recon_loss", "kl_loss", "value_loss", "policy_loss", "entropy_loss", "oracle_accuracy"):
+        for name in LossTerms.__dataclass_fields__:
             self.logger.record(f"train/{name}", getattr(terms, name).item())
 
 

@@ -41,6 +41,7 @@ class LabelledEvaluation:
     :param logits: action logits (for the cross-entropy to a^gt_t)
     :param imagination: the imagination module's outputs; None for a policy without one
     :param target_state: f(x^gt_{t+1}), from the same pass of f as the observation; None when not needed
+    :param goal_logits: (N, n_views) logits that the goal is visible in each view
     """
 
     values: th.Tensor
@@ -49,6 +50,7 @@ class LabelledEvaluation:
     logits: th.Tensor
     imagination: Imagination | None = None
     target_state: th.Tensor | None = None
+    goal_logits: th.Tensor | None = None
 
 
 class _SharedEncoderPolicy(ActorCriticPolicy):
@@ -128,6 +130,8 @@ class InfoNavPolicy(_SharedEncoderPolicy):
     :param generator: ``"stochastic"`` or ``"deterministic"`` (Ours-NoGen: no latent, no KL)
     :param prior: ``"conditional"`` p(z | f(x_t), a^gt_t) or ``"standard_normal"`` (Ours-VallinaGen)
     :param activation_fn: activation of the MLPs (f uses LeakyReLU(0.1) in its convolutions)
+    :param linear_generator: the generator's last layer is linear (see :class:`~sb3_infonav.torch_layers.ImaginationModule`)
+    :param embed_prior_action: the prior reads an embedding of a^gt_t, not the one-hot
     :param features_extractor_class: the extractor holding f
     :param features_extractor_kwargs: more kwargs for it
     :param kwargs: the remaining :class:`~stable_baselines3.common.policies.ActorCriticPolicy` kwargs
@@ -149,6 +153,8 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         generator: str = "stochastic",
         prior: str = "conditional",
         activation_fn: type[nn.Module] = nn.ReLU,
+        linear_generator: bool = True,
+        embed_prior_action: bool = True,
         features_extractor_class: type[InfoNavExtractor] = InfoNavExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         **kwargs: Any,
@@ -156,6 +162,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         if posterior_input not in ("views", "front"):
             raise ValueError(f"posterior_input must be 'views' or 'front' (Ours-FroView), got {posterior_input!r}")
         self.latent_dim, self.posterior_input, self.generator, self.prior = latent_dim, posterior_input, generator, prior
+        self.linear_generator, self.embed_prior_action = linear_generator, embed_prior_action
         super().__init__(
             observation_space,
             action_space,
@@ -179,12 +186,19 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             generator=self.generator,
             prior=self.prior,
             activation_fn=self.activation_fn,
+            linear_generator=self.linear_generator,
+            embed_prior_action=self.embed_prior_action,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
-            latent_dim=self.latent_dim, posterior_input=self.posterior_input, generator=self.generator, prior=self.prior
+            latent_dim=self.latent_dim,
+            posterior_input=self.posterior_input,
+            generator=self.generator,
+            prior=self.prior,
+            linear_generator=self.linear_generator,
+            embed_prior_action=self.embed_prior_action,
         )
         return data
 
@@ -225,7 +239,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             target_state = target_state.detach()
         imagination = self.mlp_extractor.imagine(features, oracle_actions=oracle_actions)
         values, log_prob, entropy, logits = self._evaluate(imagination.latent, actions)
-        return LabelledEvaluation(values, log_prob, entropy, logits, imagination, target_state)
+        return LabelledEvaluation(values, log_prob, entropy, logits, imagination, target_state, imagination.goal_logits)
 
 
 class TDA3CPolicy(_SharedEncoderPolicy):
@@ -301,8 +315,8 @@ class TDA3CPolicy(_SharedEncoderPolicy):
         :param oracle_next_views: unused
         :param detach_target: unused
         """
-        latent = self.mlp_extractor.forward_actor(self.extract_features(obs))  # type: ignore[arg-type]
-        return LabelledEvaluation(*self._evaluate(latent, actions))
+        latent, goal_logits = self.mlp_extractor.forward_labelled(self.extract_features(obs))  # type: ignore[arg-type]
+        return LabelledEvaluation(*self._evaluate(latent, actions), goal_logits=goal_logits)
 
 
 MultiInputPolicy = InfoNavPolicy

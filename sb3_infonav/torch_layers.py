@@ -38,21 +38,29 @@ ENCODERS: dict[str, dict[str, Any]] = {
 }
 
 
-def mlp(in_dim: int, widths: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU) -> nn.Sequential:
-    """Linear layers of the given widths, each followed by the activation (the authors' MLPs end in ReLU too)."""
+def mlp(
+    in_dim: int, widths: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU, last_activation: bool = True
+) -> nn.Sequential:
+    """Linear layers of the given widths, each followed by the activation (the authors' MLPs end in ReLU too).
+
+    :param last_activation: False leaves the last layer linear, for an output that must reach negative targets
+    """
     layers: list[nn.Module] = []
-    for width in widths:
-        layers += [nn.Linear(in_dim, width), activation_fn()]
+    for i, width in enumerate(widths):
+        layers.append(nn.Linear(in_dim, width))
+        if last_activation or i < len(widths) - 1:
+            layers.append(activation_fn())
         in_dim = width
     return nn.Sequential(*layers)
 
 
 def gaussian_kl(mean_q: th.Tensor, log_var_q: th.Tensor, mean_p: th.Tensor, log_var_p: th.Tensor) -> th.Tensor:
-    """KL(q || p) of two diagonal Gaussians given by mean and log-variance, summed over the last dimension.
+    """KL(q || p) of two diagonal Gaussians given by mean and log-variance, per dimension (same shape as the means).
 
-    Closed form: 0.5 * sum(log var_p - log var_q + (var_q + (mean_q - mean_p)^2) / var_p - 1).
+    Closed form: 0.5 * (log var_p - log var_q + (var_q + (mean_q - mean_p)^2) / var_p - 1); the KL of the
+    Gaussians is its sum over the last dimension.
     """
-    return 0.5 * (log_var_p - log_var_q + (log_var_q.exp() + (mean_q - mean_p).pow(2)) / log_var_p.exp() - 1.0).sum(-1)
+    return 0.5 * (log_var_p - log_var_q + (log_var_q.exp() + (mean_q - mean_p).pow(2)) / log_var_p.exp() - 1.0)
 
 
 class SpectralConvEncoder(nn.Module):
@@ -117,6 +125,49 @@ def make_encoder(encoder: str | Mapping[str, Any], image_shape: Sequence[int], s
     return SpectralConvEncoder(image_shape, state_dim, **encoder)
 
 
+_HASH_WEIGHTS: dict[tuple[int, th.device], th.Tensor] = {}
+
+
+def distinct_images(images: th.Tensor) -> tuple[th.Tensor, th.Tensor] | None:
+    """The distinct images of a batch and, for each image, the index of its copy among them; None if all differ.
+
+    Images are grouped by a random projection and every group is then checked for exact equality, so a
+    hash collision can only cost the saving, never change a result.
+    """
+    n = images.shape[0]
+    flat = images.reshape(n, -1)
+    key = (flat.shape[1], flat.device)
+    w = _HASH_WEIGHTS.get(key)
+    if w is None:
+        w = th.randn(flat.shape[1], generator=th.Generator().manual_seed(0), dtype=th.float64)
+        w = _HASH_WEIGHTS[key] = w.to(flat.device)
+    codes = flat.detach().to(th.float64) @ w
+    unique_codes, inverse = th.unique(codes, return_inverse=True)
+    if len(unique_codes) == n:
+        return None
+    # the first image of each group stands for it
+    first = th.full((len(unique_codes),), n, dtype=th.long, device=images.device).scatter_reduce(
+        0, inverse, th.arange(n, device=images.device), reduce="amin"
+    )
+    if not th.equal(flat, flat[first[inverse]]):
+        return None
+    return images[first], inverse
+
+
+def encode_distinct(f: nn.Module, images: th.Tensor) -> th.Tensor:
+    """``f(images)``, computing f once per distinct image of the batch.
+
+    Exact: the same outputs, and through the indexing the same gradients (each copy's gradient is summed
+    into its distinct image). Within a rollout the target repeats for a whole episode, a rotation shows the
+    same four images in another order, and x^gt_{t+1} is often the next step's front view.
+    """
+    found = distinct_images(images)
+    if found is None:
+        return f(images)
+    distinct, inverse = found
+    return f(distinct)[inverse]
+
+
 class InfoNavExtractor(BaseFeaturesExtractor):
     """f over the views and the target in one batched pass, and the previous action one-hot.
 
@@ -177,7 +228,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
             images.append(obs["target"])
         if extra_images is not None:
             images.append(extra_images)
-        states = list(self.f(th.cat(images)).split(images[0].shape[0]))
+        states = list(encode_distinct(self.f, th.cat(images)).split(images[0].shape[0]))
         extra = states.pop() if extra_images is not None else None
         if self.goal_embedding is not None:
             states.append(self.goal_embedding(obs["target"]))
@@ -203,17 +254,26 @@ def split_features(features: th.Tensor, layout: tuple[int, int, int]) -> tuple[t
 class ViewTargetFusion(nn.Module):
     """Fig. 6(b): each view state concatenated with the goal state, a shared MLP, the results concatenated.
 
+    It also gives, per view, the logit that the goal object is visible in that view (:meth:`goal_logits`), an
+    auxiliary output trained from the dataset's visibility labels when ``visibility_coef`` > 0.
+
     :param state_dim: size of a state
     :param activation_fn: activation of the MLP
     """
 
     def __init__(self, state_dim: int, activation_fn: type[nn.Module] = nn.ReLU) -> None:
         super().__init__()
+        self.state_dim = state_dim
         self.net = mlp(2 * state_dim, [state_dim, state_dim], activation_fn)
+        self.goal_visible = nn.Linear(state_dim, 1)
 
     def forward(self, views: th.Tensor, goal: th.Tensor) -> th.Tensor:
         pairs = th.cat([views, goal.unsqueeze(1).expand_as(views)], dim=2)
         return self.net(pairs).flatten(1)
+
+    def goal_logits(self, fused: th.Tensor) -> th.Tensor:
+        """(N, n_views) logits that the goal is visible in each view, from the fused states."""
+        return self.goal_visible(fused.reshape(fused.shape[0], -1, self.state_dim)).squeeze(-1)
 
 
 class DiagonalGaussian(nn.Module):
@@ -264,6 +324,7 @@ class Imagination:
     :param posterior: (mean, log-variance) of q(z | x_t, g); None without a latent (Ours-NoGen)
     :param prior: (mean, log-variance) of the prior, when oracle actions were given (zeros for N(0, I))
     :param prior_next_state: s_{t+1} generated from a sample of the conditional prior, when oracle actions were given
+    :param goal_logits: (N, n_views) logits that the goal is visible in each view, when oracle actions were given
     """
 
     latent: th.Tensor
@@ -271,6 +332,7 @@ class Imagination:
     posterior: tuple[th.Tensor, th.Tensor] | None = None
     prior: tuple[th.Tensor, th.Tensor] | None = None
     prior_next_state: th.Tensor | None = None
+    goal_logits: th.Tensor | None = None
 
 
 class ImaginationModule(nn.Module):
@@ -284,6 +346,10 @@ class ImaginationModule(nn.Module):
         (Ours-NoGen: s_{t+1} predicted from the fused view/target states, no latent, no KL)
     :param prior: ``"conditional"`` (p(z | f(x_t), a^gt_t)) or ``"standard_normal"`` (Ours-VallinaGen: p(z) = N(0, I))
     :param activation_fn: activation of the MLPs
+    :param linear_generator: end the generator in a linear layer, so that s_{t+1} can reach f's states wherever
+        they lie (a layer-normalized f has negative entries, which a ReLU output never reaches)
+    :param embed_prior_action: embed the one-hot a^gt_t to a state-sized vector before the prior reads it, as the
+        authors' code does (a raw 7-d one-hot among 519 inputs); False concatenates the one-hot itself
     """
 
     def __init__(
@@ -295,6 +361,8 @@ class ImaginationModule(nn.Module):
         generator: str = "stochastic",
         prior: str = "conditional",
         activation_fn: type[nn.Module] = nn.ReLU,
+        linear_generator: bool = True,
+        embed_prior_action: bool = True,
     ) -> None:
         super().__init__()
         if generator not in ("stochastic", "deterministic"):
@@ -313,12 +381,14 @@ class ImaginationModule(nn.Module):
             # q(z | x_t, g): the fused states 4s -> 2s -> s -> (mean, log-variance) (authors: 2048 -> 1024 -> 512 -> 512)
             self.posterior = DiagonalGaussian(fused_dim, [2 * s, s], latent_dim, activation_fn)
             if self.conditional_prior:
-                # p(z | f(x_t), a^gt_t): the front-view state and the one-hot oracle action (Fig. 6(c))
-                self.prior = DiagonalGaussian(s + n_actions, [s, s], latent_dim, activation_fn)
+                # p(z | f(x_t), a^gt_t): the front-view state and the oracle action (Fig. 6(c))
+                self.prior_action_embedding = mlp(n_actions, [s], activation_fn) if embed_prior_action else nn.Identity()
+                a_dim = s if embed_prior_action else n_actions
+                self.prior = DiagonalGaussian(s + a_dim, [s, s], latent_dim, activation_fn)
             # p(s_{t+1} | z), shared by posterior and prior samples
-            self.generator = mlp(latent_dim, [s, s], activation_fn)
+            self.generator = mlp(latent_dim, [s, s], activation_fn, last_activation=not linear_generator)
         else:
-            self.generator = mlp(fused_dim, [2 * s, s, s], activation_fn)
+            self.generator = mlp(fused_dim, [2 * s, s, s], activation_fn, last_activation=not linear_generator)
         self.controller = Controller(s, extractor.n_prev, controller_arch, activation_fn)
         self.latent_dim_pi = self.latent_dim_vf = self.controller.latent_dim
 
@@ -334,9 +404,10 @@ class ImaginationModule(nn.Module):
         views, goal, prev = split_features(features, self.layout)
         front = views[:, 0]
         fused = self.fusion(views, goal)
+        goal_logits = None if oracle_actions is None else self.fusion.goal_logits(fused)
         if self.posterior is None:
             next_state = self.generator(fused)
-            return Imagination(self.controller(front, next_state, prev), next_state)
+            return Imagination(self.controller(front, next_state, prev), next_state, goal_logits=goal_logits)
         mean, log_var = self.posterior(fused)
         z = mean if deterministic else mean + (0.5 * log_var).exp() * th.randn_like(mean)
         prior = prior_next_state = None
@@ -347,11 +418,12 @@ class ImaginationModule(nn.Module):
             next_state = self.generator(z)
         else:
             one_hot = nn.functional.one_hot(oracle_actions.clamp(min=0), self.n_actions).to(front.dtype)
-            prior = self.prior(th.cat([front, one_hot], dim=1))
+            prior = self.prior(th.cat([front, self.prior_action_embedding(one_hot)], dim=1))
             z_prior = prior[0] + (0.5 * prior[1]).exp() * th.randn_like(prior[0])
             # one generator pass for the posterior and the prior sample
             next_state, prior_next_state = self.generator(th.cat([z, z_prior])).split(z.shape[0])
-        return Imagination(self.controller(front, next_state, prev), next_state, (mean, log_var), prior, prior_next_state)
+        latent = self.controller(front, next_state, prev)
+        return Imagination(latent, next_state, (mean, log_var), prior, prior_next_state, goal_logits)
 
     def forward(self, features: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
         latent = self.imagine(features, deterministic=deterministic).latent
@@ -388,8 +460,13 @@ class TargetDrivenModule(nn.Module):
         self.latent_dim_pi = self.latent_dim_vf = self.controller.latent_dim
 
     def forward_actor(self, features: th.Tensor) -> th.Tensor:
+        return self.forward_labelled(features)[0]
+
+    def forward_labelled(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """The latent and the per-view goal-visibility logits."""
         views, goal, prev = split_features(features, self.layout)
-        return self.controller(views[:, 0], self.joint(self.fusion(views, goal)), prev)
+        fused = self.fusion(views, goal)
+        return self.controller(views[:, 0], self.joint(fused), prev), self.fusion.goal_logits(fused)
 
     def forward_critic(self, features: th.Tensor) -> th.Tensor:
         return self.forward_actor(features)

@@ -115,8 +115,16 @@ def test_labels_of_unreachable_states_are_masked(full_model_terms):
     "row, changed",
     [
         ("Ours-FroView", {"mlp_extractor.posterior."}),
-        ("Ours-NoGen", {"mlp_extractor.posterior.", "mlp_extractor.prior.", "mlp_extractor.generator."}),
-        ("Ours-VallinaGen", {"mlp_extractor.prior."}),
+        (
+            "Ours-NoGen",
+            {
+                "mlp_extractor.posterior.",
+                "mlp_extractor.prior.",
+                "mlp_extractor.prior_action_embedding.",
+                "mlp_extractor.generator.",
+            },
+        ),
+        ("Ours-VallinaGen", {"mlp_extractor.prior.", "mlp_extractor.prior_action_embedding."}),
     ],
 )
 def test_ablation_switches_change_only_the_modules_they_name(row, changed):

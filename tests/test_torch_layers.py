@@ -16,12 +16,12 @@ def test_gaussian_kl_equals_torch_distributions():
     log_var_q, log_var_p = th.randn(5, 8, generator=g), th.randn(5, 8, generator=g)
     q = Independent(Normal(mean_q, (0.5 * log_var_q).exp()), 1)
     p = Independent(Normal(mean_p, (0.5 * log_var_p).exp()), 1)
-    th.testing.assert_close(gaussian_kl(mean_q, log_var_q, mean_p, log_var_p), kl_divergence(q, p))
+    th.testing.assert_close(gaussian_kl(mean_q, log_var_q, mean_p, log_var_p).sum(-1), kl_divergence(q, p))
     # against N(0, I) (Ours-VallinaGen) and of a distribution with itself
     standard = Independent(Normal(th.zeros(5, 8), th.ones(5, 8)), 1)
     zeros = th.zeros(5, 8)
-    th.testing.assert_close(gaussian_kl(mean_q, log_var_q, zeros, zeros), kl_divergence(q, standard))
-    th.testing.assert_close(gaussian_kl(mean_q, log_var_q, mean_q, log_var_q), th.zeros(5))
+    th.testing.assert_close(gaussian_kl(mean_q, log_var_q, zeros, zeros).sum(-1), kl_divergence(q, standard))
+    th.testing.assert_close(gaussian_kl(mean_q, log_var_q, mean_q, log_var_q), th.zeros(5, 8))
 
 
 def test_light_encoder_is_spectral_normalised_with_leaky_relu():
@@ -72,3 +72,55 @@ def test_extractor_rejects_channel_last_images():
     space = spaces.Dict({**{f"view_{k}": image for k in range(4)}, "target": image, "prev_action": spaces.Discrete(8)})
     with pytest.raises(ValueError, match="channel-first"):
         InfoNavExtractor(space)
+
+
+def test_distinct_images_groups_exact_copies_only():
+    from sb3_infonav.torch_layers import distinct_images
+
+    g = th.Generator().manual_seed(0)
+    base = th.rand(4, 3, 8, 8, generator=g)
+    batch = base[th.tensor([0, 1, 0, 2, 3, 3, 1])]
+    distinct, inverse = distinct_images(batch)
+    assert len(distinct) == 4
+    th.testing.assert_close(distinct[inverse], batch, rtol=0, atol=0)
+    assert distinct_images(base) is None  # nothing repeats: nothing to save
+    near = batch.clone()
+    near[2, 0, 0, 0] += 1e-6  # differs in one pixel: its own image
+    assert len(distinct_images(near)[0]) == 5
+
+
+def test_encoding_each_distinct_image_once_gives_the_same_losses_and_gradients(monkeypatch):
+    """One training pass on a real rollout batch with and without the de-duplication of f's inputs."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import sb3_infonav.torch_layers as tl
+    from sb3_infonav import InfoNavA2C
+    from sb3_infonav.diagnostics import collect_labelled_samples
+
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=4, seed=0, env_kwargs=dict(resolution=32))
+    model = InfoNavA2C("MultiInputPolicy", env, seed=0, device="cpu", policy_kwargs=dict(state_dim=64, latent_dim=32))
+    batch = collect_labelled_samples(model, n_rollouts=2)
+    images = th.cat(
+        [batch.observations[k] for k in ("view_0", "view_1", "view_2", "view_3", "target")] + [batch.oracle_next_views]
+    )
+    assert len(tl.distinct_images(images.float())[0]) < 0.6 * len(images)  # the saving is real on rollouts
+
+    def pass_once():
+        model.policy.set_training_mode(True)
+        model.policy.zero_grad()
+        th.manual_seed(1)  # the same z samples
+        terms = model.loss_terms(batch)
+        loss = th.stack(list(model.weighted_terms(terms).values())).sum()
+        loss.backward()
+        return terms, {k: p.grad.clone() for k, p in model.policy.named_parameters() if p.grad is not None}
+
+    state = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    terms, grads = pass_once()
+    model.policy.load_state_dict(state)  # spectral norm's power iteration moved on: start both passes alike
+    monkeypatch.setattr(tl, "distinct_images", lambda images: None)
+    plain_terms, plain_grads = pass_once()
+    for name in ("ce_loss", "recon_loss", "kl_loss", "value_loss"):
+        th.testing.assert_close(getattr(terms, name), getattr(plain_terms, name), rtol=1e-5, atol=1e-6)
+    assert grads.keys() == plain_grads.keys()
+    for k in grads:
+        th.testing.assert_close(grads[k], plain_grads[k], rtol=1e-4, atol=1e-6, msg=k)

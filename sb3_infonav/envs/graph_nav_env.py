@@ -2,8 +2,10 @@
 
 The agent sees four views around it and an image of the target, acts in the paper's seven
 actions, and is rewarded by Eq. 1. Every step also returns the oracle labels of the state it
-acted in (``oracle_action``, ``oracle_next_view``) so that the regularized objective can be
-trained from the ``info`` dicts. A step is index arithmetic on memory-mapped arrays.
+acted in (``oracle_action``, ``oracle_next_view``, ``oracle_shortest_actions``, the bitmask of
+every action that starts a shortest path, and ``goal_in_views``, the bitmask of the views in which
+the goal object is visible) so that the regularized objective can be trained from the
+``info`` dicts. A step is index arithmetic on memory-mapped arrays.
 """
 
 from __future__ import annotations
@@ -94,11 +96,26 @@ class _SceneRuntime:
             images = resized.reshape(len(images), resolution, resolution, -1)
         self.images = images
         self.positions = np.asarray(scene.positions, dtype=np.float64)
+        self._goal_in_views: dict[int, list[int]] = {}
         # goal class -> (object id, target view) pairs; the candidate targets of a task
         self.targets: dict[str, list[tuple[int, int]]] = {}
         for obj in scene.objects:
             for tv in scene.target_views(obj.id).tolist():
                 self.targets.setdefault(obj.name, []).append((obj.id, tv))
+
+
+    def goal_in_views(self, object_id: int) -> list[int]:
+        """Per state, a bitmask of the four views (bit k for view_k) in which ``object_id`` is visible."""
+        bits = self._goal_in_views.get(object_id)
+        if bits is None:
+            scene = self.scene
+            ptr, ids = np.asarray(scene.visible_ptr), np.asarray(scene.visible_ids)
+            seen = np.zeros(scene.num_states, dtype=np.int64)
+            seen[np.searchsorted(ptr, np.flatnonzero(ids == object_id), side="right") - 1] = 1
+            views = np.asarray(scene.views)
+            bits = (seen[views] << np.arange(4)).sum(axis=1).tolist()
+            self._goal_in_views[object_id] = bits
+        return bits
 
 
 class GraphNavEnv(gym.Env):
@@ -328,7 +345,8 @@ class GraphNavEnv(gym.Env):
         if not (0 <= task.start < rt.scene.num_states) or self._field.action_distance[task.start] < 0:
             raise ValueError(f"task {task}: the goal set is not reachable from start state {task.start}")
         # Python containers for the hot path
-        self._oracle, self._goal, self._geodesic = self._field.lists
+        self._oracle, self._goal, self._geodesic, self._shortest_actions = self._field.lists
+        self._goal_visible = rt.goal_in_views(task.goal_object)
         self._images = rt.images
         self._target_view = task.target_view
         self._target = None  # image mode: the target image comes with the views
@@ -401,6 +419,8 @@ class GraphNavEnv(gym.Env):
         obs = self._obs(extra_view=next_gt)
         info: dict[str, Any] = {
             "oracle_action": label,
+            "oracle_shortest_actions": self._shortest_actions[s],
+            "goal_in_views": self._goal_visible[s],
             "oracle_next_view": obs.pop("_extra"),
             "geodesic_distance": geo,
             "collided": collided,

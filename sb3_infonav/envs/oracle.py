@@ -28,6 +28,8 @@ class GoalField:
     :param goal: bool (S,): stopping in this state succeeds
     :param action_distance: int32 (S,): actions (moves and rotations, stop excluded) to the goal set; -1 if unreachable
     :param oracle_action: int8 (S,): first action of a shortest path, 6 (stop) inside the goal set, -1 if unreachable
+    :param shortest_actions: uint8 (S,): bit a set for every action a that starts a shortest path (only
+        stop inside the goal set, 0 if unreachable); ``oracle_action`` is its lowest set bit
     :param geodesic: float32 (L,): geodesic distance in metres from each location to the nearest goal location
     :param starts: int32: states outside the goal set from which it is reachable (valid task starts)
     """
@@ -35,10 +37,12 @@ class GoalField:
     goal: np.ndarray
     action_distance: np.ndarray
     oracle_action: np.ndarray
+    shortest_actions: np.ndarray
     geodesic: np.ndarray
     starts: np.ndarray
-    #: the same as Python lists: the env's step indexes them with Python ints (faster than numpy scalars)
-    lists: tuple[list, list, list] = field(repr=False, compare=False, default=((), (), ()))  # type: ignore[assignment]
+    #: oracle_action, goal, geodesic, shortest_actions as Python lists: the env's step indexes them with Python ints
+    #: (faster than numpy scalars)
+    lists: tuple[list, list, list, list] = field(repr=False, compare=False, default=((), (), (), ()))  # type: ignore[assignment]
 
 
 class SceneOracle:
@@ -116,10 +120,14 @@ class SceneOracle:
         oracle = np.argmax(on_path, axis=1).astype(np.int8)
         oracle[goal] = STOP
         oracle[~reachable] = UNREACHABLE
+        # ties are the rule on a grid (two or more shortest first actions in most states): keep them all
+        shortest = (on_path[:, :STOP].astype(np.uint8) << np.arange(STOP, dtype=np.uint8)).sum(axis=1).astype(np.uint8)
+        shortest[goal] = 1 << STOP
+        shortest[~reachable] = 0
         goal_locations = np.unique(np.asarray(self.scene.location)[goal_states])
         geodesic = dijkstra(self._locations, directed=False, indices=goal_locations, min_only=True).astype(np.float32)
         starts = np.flatnonzero(reachable & ~goal).astype(np.int32)
-        for arr in (goal, action_distance, oracle, geodesic, starts):
+        for arr in (goal, action_distance, oracle, shortest, geodesic, starts):
             arr.flags.writeable = False
-        lists = (oracle.tolist(), goal.tolist(), geodesic.tolist())
-        return GoalField(goal, action_distance, oracle, geodesic, starts, lists)
+        lists = (oracle.tolist(), goal.tolist(), geodesic.tolist(), shortest.tolist())
+        return GoalField(goal, action_distance, oracle, shortest, geodesic, starts, lists)

@@ -1,0 +1,84 @@
+"""Learning checks at the default model sizes: the model must fit what it is shown.
+
+Both for the class defaults (``InfoNavA2C("MultiInputPolicy", env)``, at learning rates 1e-4 and 1e-3)
+and for the shipped SynthHouse configuration (``zoo_configs/infonav_a2c.yml``), with every loss term on:
+
+- a cue env (the oracle action is painted in the front view) learned to >= 95% in <= 100 updates;
+- a fixed set of labelled SynthHouse samples fitted to >= 90% oracle accuracy ("the argmax is one of
+  the shortest actions") in <= 500 updates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from cue_env import CueEnv, cue_of
+from stable_baselines3.common.env_util import make_vec_env
+
+import sb3_infonav  # noqa: F401
+from sb3_infonav import InfoNavA2C
+from sb3_infonav.cli_train import ZOO_KEYS, load_section, parse_policy_kwargs, resolve_config_path
+from sb3_infonav.diagnostics import collect_labelled_samples, fit_labelled_samples
+
+
+def default_config() -> dict:
+    """The InfoNavA2C kwargs of the shipped SynthHouse configuration."""
+    section = load_section(resolve_config_path(None), "InfoNav/SynthHouse-v0")
+    kwargs = {k: v for k, v in section.items() if k not in ZOO_KEYS}
+    kwargs["policy_kwargs"] = parse_policy_kwargs(kwargs.get("policy_kwargs"))
+    return kwargs
+
+
+CONFIGS = {
+    "class defaults, lr 1e-4": dict(learning_rate=1e-4),
+    "class defaults, lr 1e-3": dict(learning_rate=1e-3),
+    "default config": "default",
+}
+
+
+def make(env, config) -> InfoNavA2C:
+    kwargs = default_config() if config == "default" else dict(config)
+    return InfoNavA2C("MultiInputPolicy", env, seed=0, device="cpu", **kwargs)
+
+
+def _cue_accuracy(model, n=300) -> float:
+    env = CueEnv(size=28)
+    obs, _ = env.reset(seed=123)
+    correct = 0
+    for _ in range(n):
+        action, _ = model.predict(obs, deterministic=True)
+        correct += int(action) == cue_of(obs["view_0"])
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            obs, _ = env.reset()
+    return correct / n
+
+
+@pytest.mark.parametrize("config", list(CONFIGS))
+def test_cue_env_is_learned_in_100_updates(config):
+    th.set_num_threads(2)
+    env = make_vec_env(lambda: CueEnv(size=28), n_envs=6, seed=0)
+    model = make(env, CONFIGS[config])
+    model.learn(100 * model.n_steps * model.n_envs)
+    assert model._n_updates <= 100
+    assert _cue_accuracy(model) >= 0.95
+
+
+@pytest.fixture(scope="module")
+def synthhouse_env():
+    return make_vec_env("InfoNav/SynthHouse-v0", n_envs=6, seed=0, env_kwargs=dict(split="train"))
+
+
+@pytest.mark.parametrize("config", list(CONFIGS))
+def test_fixed_synthhouse_samples_are_fitted_in_500_updates(config, synthhouse_env):
+    th.set_num_threads(2)
+    model = make(synthhouse_env, CONFIGS[config])
+    samples = collect_labelled_samples(model, n_rollouts=5)
+    assert len(samples.actions) == 300
+    labels = samples.oracle_actions
+    majority = float((labels == labels.mode().values).float().mean())
+    curve = fit_labelled_samples(model, samples, updates=500, eval_every=100)
+    assert curve[0] < 0.7 and majority < 0.7  # not already fitted, nor fittable by one constant action
+    assert max(curve.values()) >= 0.9, curve
+    assert np.isfinite(list(curve.values())).all()
