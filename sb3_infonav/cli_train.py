@@ -28,7 +28,17 @@ from sb3_infonav._data import zoo_configs_dir
 DEFAULT_CONFIG = "infonav_a2c.yml"
 DEFAULT_ENV = "InfoNav/SynthHouse-v0"
 #: keys of a zoo section that are not algorithm kwargs
-ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "env_kwargs", "eval_env_kwargs", "callback", "normalize", "env_wrapper")
+ZOO_KEYS = (
+    "n_envs",
+    "n_timesteps",
+    "policy",
+    "env_kwargs",
+    "eval_env_kwargs",
+    "callback",
+    "normalize",
+    "env_wrapper",
+    "pretrain_encoder",
+)
 
 
 def resolve_config_path(config: str | None) -> Path:
@@ -129,10 +139,41 @@ def algo_class(name: str) -> Any:
     return getattr(importlib.import_module(module), cls)
 
 
-def build_model(run: dict[str, Any], env: Any, out: Path) -> Any:
+def pretrain_stage(run: dict[str, Any], out: Path, policy_kwargs: dict[str, Any], progress: bool = True) -> Path:
+    """The config's ``pretrain_encoder`` stage: f trained on the visible objects of the training houses.
+
+    Writes ``encoder.pt`` (and ``encoder.pt.json``, with held-out accuracy per epoch) into the run directory.
+    """
+    from sb3_infonav.pretrain import pretrain_encoder, save_encoder, scene_images
+
+    spec = dict(run["hyperparams"]["pretrain_encoder"] or {})
+    env_kwargs = run["hyperparams"].get("env_kwargs") or {}
+    train = scene_images(run["env"], "train", env_kwargs)
+    try:
+        held_out = scene_images(run["env"], "val", env_kwargs)
+    except ValueError:  # a dataset without a val split
+        held_out = None
+    result = pretrain_encoder(
+        train,
+        held_out,
+        encoder=policy_kwargs.get("encoder", "light"),
+        state_dim=int(policy_kwargs.get("state_dim", 512)),
+        seed=run["seed"],
+        device="cpu" if run["device"] == "auto" else run["device"],
+        progress=progress,
+        **spec,
+    )
+    last = result.history[-1]
+    print("Pretrained f: " + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in last.items()))
+    return save_encoder(result, out / "encoder.pt")
+
+
+def build_model(run: dict[str, Any], env: Any, out: Path, progress: bool = True) -> Any:
     hp = run["hyperparams"]
     kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
     kwargs["policy_kwargs"] = parse_policy_kwargs(kwargs.get("policy_kwargs"))
+    if hp.get("pretrain_encoder") is not None:
+        kwargs["encoder_weights"] = pretrain_stage(run, out, kwargs["policy_kwargs"], progress)
     return algo_class(run["algo"])(
         hp.get("policy", "MultiInputPolicy"),
         env,
@@ -205,7 +246,7 @@ def train(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.yml").write_text(yaml.safe_dump(run, sort_keys=False))
         env = build_env(run)
-        model = build_model(run, env, out)
+        model = build_model(run, env, out, progress=not args.no_progress)
         remaining, reset = run["n_timesteps"], True
     callbacks = build_callbacks(run, out)
     print(f"Training {run['algo']} on {run['env']} for {remaining} steps ({run['n_envs']} envs) -> {out}")

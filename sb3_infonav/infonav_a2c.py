@@ -111,6 +111,9 @@ class InfoNavA2C(A2C):
         module docstring)
     :param grad_share_interval: every this many updates, log each weighted term's share of the gradient norm on
         f (``train/grad_share_*``; one extra backward pass per term); 0 never
+    :param encoder_weights: pretrained weights of f (a :func:`~sb3_infonav.pretrain.save_encoder` file or a
+        :class:`~sb3_infonav.pretrain.PretrainedEncoder`), loaded once at construction; with
+        ``policy_kwargs=dict(freeze_encoder=True)`` f then stays fixed and encodes each distinct image once
     :param detach_recon_target: stop the gradient at f(x^gt_{t+1}): the reconstruction trains the imagination to
         reach the state of the true next view rather than f to meet the generated state (which would also
         reward collapsing f). False lets the gradient into f through the target as well.
@@ -149,6 +152,7 @@ class InfoNavA2C(A2C):
         ce_target: str = "shortest_actions",
         loss_reduction: str = "mean",
         grad_share_interval: int = 100,
+        encoder_weights: Any = None,
         detach_recon_target: bool = True,
         max_grad_norm: float = 0.5,
         rms_prop_eps: float = 1e-5,
@@ -186,6 +190,15 @@ class InfoNavA2C(A2C):
         )
         if _init_setup_model:
             self._setup_model()
+            if encoder_weights is not None:
+                # here and not in _setup_model: a saved model restores f from its own parameters, not from this file
+                from sb3_infonav.pretrain import PretrainedEncoder, load_encoder, load_into
+
+                pretrained = (
+                    encoder_weights if isinstance(encoder_weights, PretrainedEncoder) else load_encoder(encoder_weights)
+                )
+                load_into(self.policy.features_extractor.f, pretrained, f"encoder_weights={encoder_weights}")
+                self.policy.features_extractor.clear_cache()
 
     @property
     def needs_oracle_labels(self) -> bool:
@@ -385,6 +398,8 @@ class InfoNavA2C(A2C):
     def _log_grad_shares(self, weighted: dict[str, th.Tensor]) -> None:
         """Each weighted term's gradient norm on f as a share of their sum, so that a swamped term is visible."""
         params = [p for p in self.policy.features_extractor.parameters() if p.requires_grad]
+        if not params:  # a frozen f takes no gradient
+            return
         norms = {}
         for name, term in weighted.items():
             if not term.requires_grad:

@@ -70,6 +70,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         activation_fn: type[nn.Module] = nn.ReLU,
         features_extractor_class: type[InfoNavExtractor] = InfoNavExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
+        freeze_encoder: bool = False,
         **kwargs: Any,
     ) -> None:
         if not isinstance(action_space, spaces.Discrete):
@@ -78,11 +79,13 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             raise ValueError(f"{type(self).__name__} shares f between actor and critic (the paper's shared layers)")
         kwargs.pop("net_arch", None)  # the architecture is given by controller_arch
         self.encoder, self.state_dim, self.controller_arch = encoder, state_dim, tuple(controller_arch)
+        self.freeze_encoder = freeze_encoder
         features_extractor_kwargs = {
             **(features_extractor_kwargs or {}),
             "encoder": encoder,
             "state_dim": state_dim,
             "n_views": n_views,
+            "freeze": freeze_encoder,
         }
         super().__init__(
             observation_space,
@@ -98,7 +101,12 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.pop("net_arch", None)
-        data.update(encoder=self.encoder, state_dim=self.state_dim, controller_arch=self.controller_arch)
+        data.update(
+            encoder=self.encoder,
+            state_dim=self.state_dim,
+            controller_arch=self.controller_arch,
+            freeze_encoder=self.freeze_encoder,
+        )
         return data
 
     def _preprocess_image(self, images: th.Tensor) -> th.Tensor:
@@ -132,6 +140,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
     :param activation_fn: activation of the MLPs (f uses LeakyReLU(0.1) in its convolutions)
     :param linear_generator: the generator's last layer is linear (see :class:`~sb3_infonav.torch_layers.ImaginationModule`)
     :param embed_prior_action: the prior reads an embedding of a^gt_t, not the one-hot
+    :param freeze_encoder: keep f fixed and cache its states (with pretrained weights, ``InfoNavA2C(encoder_weights=)``)
     :param features_extractor_class: the extractor holding f
     :param features_extractor_kwargs: more kwargs for it
     :param kwargs: the remaining :class:`~stable_baselines3.common.policies.ActorCriticPolicy` kwargs

@@ -180,6 +180,8 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         or a dict of :class:`SpectralConvEncoder` kwargs
     :param state_dim: size of each state f(x)
     :param n_views: how many views the model reads: 4, or 1 for the front view only (Ours-FroView)
+    :param freeze: keep f fixed (no gradient, always in eval mode) and cache its state of every distinct image
+        for the life of the extractor, so that f encodes each image once (see :mod:`sb3_infonav.pretrain`)
     """
 
     def __init__(
@@ -188,6 +190,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         encoder: str | Mapping[str, Any] = "light",
         state_dim: int = 512,
         n_views: int = 4,
+        freeze: bool = False,
     ) -> None:
         if not isinstance(observation_space, spaces.Dict):
             raise TypeError(f"InfoNavExtractor needs a Dict observation space, got {observation_space}")
@@ -213,6 +216,11 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         super().__init__(observation_space, (n_views + 1) * state_dim + n_prev)
         self.state_dim, self.n_views, self.n_prev = state_dim, n_views, n_prev
         self.f = make_encoder(encoder, view_space.shape, state_dim)  # type: ignore[arg-type]
+        self.frozen = freeze
+        self._state_cache: dict[bytes, th.Tensor] = {}
+        if freeze:
+            self.f.requires_grad_(False)
+            self.f.eval()
         # target_mode="label" (TD-Semantic comparison): a one-hot goal class instead of an image
         self.goal_embedding = None if self.target_is_image else mlp(int(target_space.shape[0]), [state_dim])  # type: ignore[index]
 
@@ -228,7 +236,9 @@ class InfoNavExtractor(BaseFeaturesExtractor):
             images.append(obs["target"])
         if extra_images is not None:
             images.append(extra_images)
-        states = list(encode_distinct(self.f, th.cat(images)).split(images[0].shape[0]))
+        batch = th.cat(images)
+        encoded = self._encode_frozen(batch) if self.frozen else encode_distinct(self.f, batch)
+        states = list(encoded.split(images[0].shape[0]))
         extra = states.pop() if extra_images is not None else None
         if self.goal_embedding is not None:
             states.append(self.goal_embedding(obs["target"]))
@@ -237,6 +247,42 @@ class InfoNavExtractor(BaseFeaturesExtractor):
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:  # type: ignore[override]
         return self.encode(observations)[0]
+
+    def train(self, mode: bool = True) -> InfoNavExtractor:
+        super().train(mode)
+        if self.frozen:
+            self.f.eval()  # spectral norm's power iteration would move a frozen f (and stale its cache)
+        return self
+
+    def clear_cache(self) -> None:
+        """Forget the cached states of a frozen f (after its weights were changed by hand)."""
+        self._state_cache.clear()
+
+    def load_state_dict(self, *args: Any, **kwargs: Any) -> Any:
+        self.clear_cache()
+        return super().load_state_dict(*args, **kwargs)
+
+    def _encode_frozen(self, images: th.Tensor) -> th.Tensor:
+        """f(images) from the cache, encoding only images never seen before (keys: 128-bit BLAKE2 digests)."""
+        import hashlib
+
+        found = distinct_images(images)
+        distinct, inverse = found if found is not None else (images, None)
+        as_bytes = distinct.reshape(len(distinct), -1)
+        u8 = (as_bytes * 255).round().to(th.uint8)
+        if th.equal(u8.to(as_bytes.dtype) / 255, as_bytes):  # images that came from uint8: hash 1 byte a pixel
+            as_bytes = u8
+        rows = as_bytes.cpu().numpy()
+        keys = [hashlib.blake2b(row.tobytes(), digest_size=16).digest() for row in rows]
+        cache = self._state_cache
+        missing = [i for i, k in enumerate(keys) if k not in cache]
+        if missing:
+            with th.no_grad():
+                new = self.f(distinct[missing])
+            for i, state in zip(missing, new):
+                cache[keys[i]] = state
+        states = th.stack([cache[k] for k in keys])
+        return states if inverse is None else states[inverse]
 
     @property
     def layout(self) -> tuple[int, int, int]:

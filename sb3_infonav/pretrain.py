@@ -1,0 +1,219 @@
+"""Pretraining f on the objects visible in each view, for a frozen encoder with cached features.
+
+Zhu et al.'s TD-A3C navigates from frozen ResNet features cached per state. Here f itself is pretrained,
+on the training houses only, to say which object classes are visible in an image (the dataset's visible-
+object sets: the classes of the objects within visibility distance covering enough of the image), a
+multi-label cross-entropy. Frozen afterwards (``freeze_encoder=True``), f encodes each distinct image once
+for the whole run, so an update of the navigation model is MLP-only: on a CPU that is the difference
+between thousands and millions of updates.
+
+    scenes = training_scenes("InfoNav/SynthHouse-v0")
+    result = pretrain_encoder(scenes, state_dim=256, epochs=8)
+    save_encoder(result, "encoder.pt")   # tensors only; load_encoder() reads it with weights_only=True
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from torch import nn
+from torch.nn import functional as F
+
+from sb3_infonav.scenes.scene_graph import SceneGraph
+from sb3_infonav.torch_layers import SpectralConvEncoder, make_encoder
+
+ENCODER_FORMAT = 1
+
+
+@dataclass
+class PretrainedEncoder:
+    """f's weights and what they were trained on.
+
+    :param state_dict: f's parameters and buffers
+    :param config: encoder preset or kwargs, state_dim, image shape (C, H, W), classes
+    :param history: per epoch: training loss, and on held-out scenes the accuracy of every class decision
+        and the mean F1 over classes
+    """
+
+    state_dict: dict[str, th.Tensor]
+    config: dict[str, Any]
+    history: list[dict[str, float]] = field(default_factory=list)
+
+
+def visible_class_labels(scene: SceneGraph, classes: Sequence[str]) -> np.ndarray:
+    """(S, len(classes)) float32 multi-hot: the classes of the objects visible in each state's front view."""
+    index = {c: i for i, c in enumerate(classes)}
+    class_of = {o.id: index.get(o.name, -1) for o in scene.objects}
+    ptr, ids = np.asarray(scene.visible_ptr), np.asarray(scene.visible_ids)
+    rows = np.repeat(np.arange(scene.num_states), np.diff(ptr))
+    cols = np.array([class_of.get(int(i), -1) for i in ids], dtype=np.int64)
+    keep = cols >= 0
+    labels = np.zeros((scene.num_states, len(classes)), np.float32)
+    labels[rows[keep], cols[keep]] = 1.0
+    return labels
+
+
+def _images_and_labels(images: Sequence[np.ndarray], scenes: Sequence[SceneGraph], classes: Sequence[str]):
+    x = np.concatenate([np.asarray(im) for im in images])
+    y = np.concatenate([visible_class_labels(s, classes) for s in scenes])
+    return x, y
+
+
+def scene_images(
+    env_id: str, split: str, env_kwargs: Mapping[str, Any] | None = None
+) -> tuple[list[SceneGraph], list[np.ndarray]]:
+    """The scenes of an env's split and their images exactly as the agent sees them (modality, resolution)."""
+    import gymnasium as gym
+
+    import sb3_infonav  # noqa: F401  (env ids)
+
+    env = gym.make(env_id, **{**(env_kwargs or {}), "split": split}).unwrapped
+    runtimes = list(env._runtimes.values())
+    return [rt.scene for rt in runtimes], [rt.images for rt in runtimes]
+
+
+def _f1(logits: th.Tensor, y: th.Tensor) -> tuple[float, float]:
+    pred = logits > 0
+    acc = (pred == (y > 0.5)).float().mean().item()
+    tp = (pred & (y > 0.5)).sum(0).float()
+    fp = (pred & (y < 0.5)).sum(0).float()
+    fn = (~pred & (y > 0.5)).sum(0).float()
+    present = (y > 0.5).any(0)
+    f1 = (2 * tp / (2 * tp + fp + fn).clamp(min=1))[present].mean().item() if present.any() else float("nan")
+    return acc, f1
+
+
+def pretrain_encoder(
+    train: tuple[Sequence[SceneGraph], Sequence[np.ndarray]],
+    held_out: tuple[Sequence[SceneGraph], Sequence[np.ndarray]] | None = None,
+    encoder: str | Mapping[str, Any] = "light",
+    state_dim: int = 256,
+    epochs: int = 8,
+    batch_size: int = 256,
+    learning_rate: float = 1e-3,
+    seed: int = 0,
+    device: str = "cpu",
+    progress: bool = True,
+) -> PretrainedEncoder:
+    """Train f and a linear head to predict the visible object classes of every image of the training scenes.
+
+    :param train: the training scenes and their images (uint8 (S, H, W, C) per scene), see :func:`scene_images`
+    :param held_out: scenes and images to report accuracy and F1 on after each epoch (never trained on)
+    :param encoder: f's preset or kwargs (as for :class:`~sb3_infonav.policies.InfoNavPolicy`)
+    :param state_dim: size of f's states; must match the policy's ``state_dim``
+    """
+    from tqdm.auto import tqdm
+
+    scenes, images = train
+    classes = sorted({o.name for s in scenes for o in s.objects})
+    x, y = _images_and_labels(images, scenes, classes)
+    image_shape = (x.shape[3], x.shape[1], x.shape[2])
+    g = th.Generator().manual_seed(seed)
+    th.manual_seed(seed)
+    f = make_encoder(encoder, image_shape, state_dim).to(device)
+    head = nn.Linear(state_dim, len(classes)).to(device)
+    opt = th.optim.Adam([*f.parameters(), *head.parameters()], lr=learning_rate)
+    xt = th.as_tensor(x).permute(0, 3, 1, 2)  # uint8, channel-first as SB3 feeds images
+    yt = th.as_tensor(y)
+    pos = yt.mean(0).clamp(1e-3, 1 - 1e-3)
+    pos_weight = ((1 - pos) / pos).sqrt().to(device)  # rare classes count more, without drowning the negatives
+    held = None
+    if held_out is not None:
+        hx, hy = _images_and_labels(held_out[1], held_out[0], classes)
+        held = (th.as_tensor(hx).permute(0, 3, 1, 2), th.as_tensor(hy))
+    history = []
+    bar = tqdm(
+        total=epochs * ((len(xt) + batch_size - 1) // batch_size), desc="pretrain f", unit="batch", disable=not progress
+    )
+    start = time.perf_counter()
+    for epoch in range(epochs):
+        f.train()
+        order = th.randperm(len(xt), generator=g)
+        total = 0.0
+        for i in range(0, len(xt), batch_size):
+            idx = order[i : i + batch_size]
+            logits = head(f(xt[idx].to(device).float() / 255.0))
+            loss = F.binary_cross_entropy_with_logits(logits, yt[idx].to(device), pos_weight=pos_weight)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(idx)
+            bar.update(1)
+        row = {"epoch": epoch + 1, "train_loss": total / len(xt), "seconds": round(time.perf_counter() - start, 1)}
+        if held is not None:
+            f.eval()
+            with th.no_grad():
+                logits = th.cat(
+                    [head(f(held[0][i : i + 1024].to(device).float() / 255.0)).cpu() for i in range(0, len(held[0]), 1024)]
+                )
+            row["held_out_accuracy"], row["held_out_f1"] = _f1(logits, held[1])
+        history.append(row)
+        bar.set_postfix({k: round(v, 3) for k, v in row.items() if k != "epoch"})
+    bar.close()
+    f.eval()
+    config = {
+        "format": ENCODER_FORMAT,
+        "encoder": encoder if isinstance(encoder, str) else dict(encoder),
+        "state_dim": state_dim,
+        "image_shape": list(image_shape),
+        "classes": classes,
+        "epochs": epochs,
+        "seed": seed,
+    }
+    return PretrainedEncoder({k: v.detach().cpu() for k, v in f.state_dict().items()}, config, history)
+
+
+def save_encoder(result: PretrainedEncoder, path: str | os.PathLike[str]) -> Path:
+    """``path`` (tensors only, ``torch.save``) and ``path`` + ``.json`` (config and training history)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    th.save(result.state_dict, tmp)
+    tmp.replace(path)
+    Path(f"{path}.json").write_text(json.dumps({"config": result.config, "history": result.history}, indent=1))
+    return path
+
+
+def load_encoder(path: str | os.PathLike[str]) -> PretrainedEncoder:
+    """Read :func:`save_encoder`'s files; the weights with ``weights_only=True`` (no pickled code)."""
+    path = Path(path)
+    meta_path = Path(f"{path}.json")
+    if not path.is_file() or not meta_path.is_file():
+        raise FileNotFoundError(
+            f"encoder weights {path} (and {meta_path.name}) not found; make them with `sb3-infonav pretrain`"
+        )
+    meta = json.loads(meta_path.read_text())
+    state = th.load(path, map_location="cpu", weights_only=True)
+    return PretrainedEncoder(state, meta["config"], meta.get("history", []))
+
+
+def load_into(f: SpectralConvEncoder, pretrained: PretrainedEncoder, source: str = "the pretrained encoder") -> None:
+    """Copy pretrained weights into a policy's f, with a clear error when the shapes do not match."""
+    mine = {k: tuple(v.shape) for k, v in f.state_dict().items()}
+    theirs = {k: tuple(v.shape) for k, v in pretrained.state_dict.items()}
+    if mine != theirs:
+        diff = sorted(k for k in mine.keys() | theirs.keys() if mine.get(k) != theirs.get(k))[:4]
+        raise ValueError(
+            f"{source} does not fit this policy's f (encoder {pretrained.config.get('encoder')!r}, state_dim "
+            f"{pretrained.config.get('state_dim')}, images {pretrained.config.get('image_shape')}); differing: {diff}"
+        )
+    f.load_state_dict(pretrained.state_dict)
+
+
+__all__ = [
+    "PretrainedEncoder",
+    "load_encoder",
+    "load_into",
+    "pretrain_encoder",
+    "save_encoder",
+    "scene_images",
+    "visible_class_labels",
+]
