@@ -293,3 +293,36 @@ def test_scene_categories_restrict_sampling():
         env.set_scene_categories(["bathroom"])
     env.set_scene_categories(None)
     assert {env.reset(seed=i)[1]["task"]["scene"] for i in range(20)} == {"k", "b"}
+
+
+def test_shortest_actions_are_every_first_action_of_a_shortest_path(env):
+    scene = env.scene_graph("testhouse")
+    t = np.asarray(scene.transitions)
+    ties = 0
+    for task in all_tasks(env)[::7]:
+        field = env._runtimes["testhouse"].oracle.field(task.goal_object, task.target_view)
+        _, _ = env.reset(options={"task": task})
+        _, _, _, _, info = env.step(FORWARD)
+        s, bits = task.start, info["oracle_shortest_actions"]
+        shortest = [a for a in range(STOP + 1) if bits >> a & 1]
+        d = field.action_distance
+        # exactly the moves that bring the agent one action closer; the single label is the lowest of them
+        assert shortest == [a for a in range(STOP) if t[s, a] >= 0 and d[t[s, a]] == d[s] - 1]
+        assert info["oracle_action"] == shortest[0]
+        ties += len(shortest) > 1
+    assert ties  # ties exist on a grid, which is why the set is a label of its own
+    goal_state = int(np.flatnonzero(field.goal)[0])
+    assert field.shortest_actions[goal_state] == 1 << STOP
+
+
+def test_goal_in_views_follows_the_visible_objects_of_each_view(env):
+    scene = env.scene_graph("testhouse")
+    seen = 0
+    for task in all_tasks(env)[::11]:
+        env.reset(options={"task": task})
+        views = np.asarray(scene.views)[task.start]
+        _, _, _, _, info = env.step(ROTATE_CW)
+        expected = sum(1 << k for k in range(4) if task.goal_object in scene.visible_objects(int(views[k])))
+        assert info["goal_in_views"] == expected
+        seen += expected > 0
+    assert seen

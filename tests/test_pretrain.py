@@ -1,0 +1,93 @@
+"""Pretraining f on the visible objects, the frozen encoder with its state cache, and the train CLI's pretrain stage."""
+
+import json
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+
+import sb3_infonav  # noqa: F401
+from sb3_infonav import InfoNavA2C
+from sb3_infonav.pretrain import load_encoder, pretrain_encoder, save_encoder, scene_images, visible_class_labels
+from sb3_infonav.scenes import make_test_scene
+
+SMALL = dict(state_dim=32, latent_dim=16, controller_arch=(64, 32))
+
+
+@pytest.fixture(scope="module")
+def pretrained(tmp_path_factory):
+    train = scene_images("InfoNav/TestHouse-v0", "train", {"resolution": 32})
+    result = pretrain_encoder(train, train, state_dim=32, epochs=3, progress=False)
+    return save_encoder(result, tmp_path_factory.mktemp("enc") / "encoder.pt")
+
+
+def test_visible_class_labels_are_the_classes_of_the_visible_objects():
+    scene = make_test_scene(resolution=16)
+    classes = sorted({o.name for o in scene.objects})
+    labels = visible_class_labels(scene, classes)
+    assert labels.shape == (scene.num_states, len(classes))
+    names = {o.id: o.name for o in scene.objects}
+    for s in range(0, scene.num_states, 5):
+        expected = {names[int(i)] for i in scene.visible_objects(s)}
+        assert {classes[j] for j in np.flatnonzero(labels[s])} == expected
+    assert labels.any()
+
+
+def test_pretraining_learns_and_round_trips_without_pickles(pretrained):
+    meta = json.loads(pretrained.with_name("encoder.pt.json").read_text())
+    history = meta["history"]
+    assert history[-1]["train_loss"] < history[0]["train_loss"]
+    loaded = load_encoder(pretrained)  # torch.load(weights_only=True)
+    assert loaded.config["state_dim"] == 32 and loaded.config["image_shape"] == [3, 32, 32]
+    with pytest.raises(FileNotFoundError, match="sb3-infonav pretrain"):
+        load_encoder(pretrained.with_name("missing.pt"))
+
+
+def test_frozen_pretrained_f_is_loaded_never_trained_and_encodes_each_image_once(pretrained, tmp_path, monkeypatch):
+    import shutil
+
+    for name in ("encoder.pt", "encoder.pt.json"):
+        shutil.copy(pretrained.with_name(name), tmp_path / name)
+    pretrained = tmp_path / "encoder.pt"
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=4, seed=0, env_kwargs=dict(resolution=32))
+    model = InfoNavA2C(
+        "MultiInputPolicy",
+        env,
+        encoder_weights=pretrained,
+        policy_kwargs=dict(SMALL, freeze_encoder=True),
+        seed=0,
+        device="cpu",
+    )
+    extractor = model.policy.features_extractor
+    weights = load_encoder(pretrained).state_dict
+    for k, v in extractor.f.state_dict().items():
+        th.testing.assert_close(v, weights[k], rtol=0, atol=0)
+    encoded = []
+    forward = extractor.f.forward
+    monkeypatch.setattr(extractor.f, "forward", lambda x: encoded.append(len(x)) or forward(x))
+    model.learn(400)
+    for k, v in extractor.f.state_dict().items():  # no gradient step and no power iteration moved f
+        th.testing.assert_close(v, weights[k], rtol=0, atol=0)
+    assert not extractor.f.training
+    # 400 steps of 5 images and an oracle next view each: f saw each distinct image once
+    assert sum(encoded) == len(extractor._state_cache) < 400 * 6 / 2
+    # the cached states are f's: the same as encoding afresh
+    obs = model.policy.obs_to_tensor(env.reset())[0]
+    cached = model.policy.extract_features(obs)
+    extractor.clear_cache()
+    th.testing.assert_close(model.policy.extract_features(obs), cached)
+    # a saved model restores f from its own parameters, not from the weights file
+    model.save(pretrained.parent / "model.zip")
+    pretrained.unlink()
+    again = InfoNavA2C.load(pretrained.parent / "model.zip", env=env)
+    assert again.policy.features_extractor.frozen
+    th.testing.assert_close(again.policy.extract_features(obs), cached)
+
+
+def test_encoder_weights_of_another_shape_are_a_clear_error(tmp_path):
+    train = scene_images("InfoNav/TestHouse-v0", "train", {"resolution": 32})
+    path = save_encoder(pretrain_encoder(train, state_dim=16, epochs=1, progress=False), tmp_path / "e.pt")
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=1, env_kwargs=dict(resolution=32))
+    with pytest.raises(ValueError, match="does not fit this policy's f"):
+        InfoNavA2C("MultiInputPolicy", env, encoder_weights=path, policy_kwargs=SMALL, device="cpu")
