@@ -141,6 +141,17 @@ def print_table(results: list[Any], title: str) -> None:
     for b in results[0].per_distance:
         bins.add_row(f"[{b['lo']:g}, {b['hi']:g})", str(b["n"]), _pct(b["sr"]), _pct(b["spl"]))
     console.print(bins)
+    s = results[0].summary
+    step = f" (at step {s['mean_wrong_stop_step']:.0f} on average)" if s.get("mean_wrong_stop_step") is not None else ""
+    console.print(
+        f"{results[0].label}: episodes end in success {_pct(s['end_success'])}%, a wrong stop {_pct(s['end_wrong_stop'])}%"
+        f"{step}, the step limit {_pct(s['end_step_limit'])}%"
+    )
+    if s.get("n_goal_visible_at_start"):
+        console.print(
+            f"{results[0].label}: SR {_pct(s['sr_goal_visible_at_start'])}% when the goal is visible in a start view "
+            f"({s['n_goal_visible_at_start']} episodes), {_pct(s['sr_goal_not_visible_at_start'])}% when it is not"
+        )
 
 
 def run(args: argparse.Namespace) -> int:

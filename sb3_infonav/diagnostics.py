@@ -64,12 +64,14 @@ def fit_labelled_samples(
     batch_size: int | None = None,
     eval_every: int = 50,
     seed: int = 0,
+    stop_at: float | None = None,
 ) -> dict[int, float]:
     """Train on a fixed set with the model's full loss (every weighted term) and return the accuracy curve.
 
     Each update is one :meth:`InfoNavA2C.gradient_step` on a minibatch of ``batch_size`` samples drawn
     from the set (the model's rollout batch, n_envs x n_steps, by default), as training makes them.
 
+    :param stop_at: stop once the accuracy on the set reaches this
     :return: ``{update: oracle accuracy on the whole set}`` at 0 and every ``eval_every`` updates
     """
     batch_size = batch_size or model.n_steps * model.n_envs
@@ -85,6 +87,8 @@ def fit_labelled_samples(
         model._n_updates += 1
         if update % eval_every == 0 or update == updates:
             curve[update] = oracle_accuracy(model, samples)
+            if stop_at is not None and curve[update] >= stop_at:
+                break
     return curve
 
 

@@ -173,6 +173,8 @@ class EpisodeResult:
     :param distance_to_goal: geodesic distance to the goal at the end, metres
     :param episode_return: sum of rewards
     :param actions: the actions taken, in order (trajectories and videos are replayed from them)
+    :param goal_visible_at_start: the goal object is visible in one of the 4 start views (None when the env
+        does not say); separates what the agent fails to see from what it fails to find
     """
 
     index: int
@@ -188,6 +190,14 @@ class EpisodeResult:
     distance_to_goal: float
     episode_return: float = 0.0
     actions: list[int] = field(default_factory=list)
+    goal_visible_at_start: bool | None = None
+
+    @property
+    def end(self) -> str:
+        """How the episode ended: ``success``, ``wrong_stop`` (a stop outside the goal set) or ``step_limit``."""
+        if self.success:
+            return "success"
+        return "wrong_stop" if self.actions and self.actions[-1] == STOP else "step_limit"
 
     @property
     def geodesic_ratio(self) -> float:
@@ -265,6 +275,7 @@ class EpisodeRecorder:
             distance_to_goal=float(values.get("distance_to_goal", math.nan)),
             episode_return=self.episode_return,
             actions=list(self.actions),
+            goal_visible_at_start=None if r.get("goal_in_views") is None else bool(r["goal_in_views"]),
         )
 
 
@@ -297,6 +308,28 @@ def summarize(episodes: Sequence[EpisodeResult], min_length: int = MIN_LONG_PATH
         "mean_geodesic_distance": _mean([e.geodesic_distance for e in episodes]),
         "mean_distance_to_goal": _mean([e.distance_to_goal for e in episodes]),
         "mean_return": _mean([e.episode_return for e in episodes]),
+        **_ends(episodes),
+        **_by_start_visibility(episodes),
+    }
+
+
+def _ends(episodes: Sequence[EpisodeResult]) -> dict[str, Any]:
+    """Shares of the episodes ending in success, a wrong stop and the step limit; the mean step of a wrong stop."""
+    out: dict[str, Any] = {
+        f"end_{k}": _mean([float(e.end == k) for e in episodes]) for k in ("success", "wrong_stop", "step_limit")
+    }
+    out["mean_wrong_stop_step"] = _mean([e.path_length for e in episodes if e.end == "wrong_stop"])
+    return out
+
+
+def _by_start_visibility(episodes: Sequence[EpisodeResult]) -> dict[str, Any]:
+    """SR of the episodes whose goal is visible in a start view, and of the others."""
+    seen = [e for e in episodes if e.goal_visible_at_start is True]
+    unseen = [e for e in episodes if e.goal_visible_at_start is False]
+    return {
+        "n_goal_visible_at_start": len(seen),
+        "sr_goal_visible_at_start": _mean([float(e.success) for e in seen]),
+        "sr_goal_not_visible_at_start": _mean([float(e.success) for e in unseen]),
     }
 
 

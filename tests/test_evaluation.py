@@ -562,3 +562,21 @@ def test_sample_tasks_takes_an_env_task_list_as_is(tasks):
     env = make_env(ENV, {"targets": "all", "tasks": [t.to_dict() for t in tasks[:3]]})
     assert sample_tasks(env, 10) == tasks[:3]  # never wraps around into repeats
     assert sample_tasks(env, 2) == tasks[:2]
+
+
+def test_episode_ends_and_start_visibility(tasks):
+    oracle = evaluate(ENV, tasks, OraclePolicy(), {"targets": "all"}, progress=False).summary
+    assert oracle["end_success"] == 1.0 and oracle["end_wrong_stop"] == oracle["end_step_limit"] == 0.0
+    rnd = evaluate(ENV, tasks, RandomPolicy(seed=5), {"targets": "all"}, progress=False)
+    s = rnd.summary
+    assert s["end_success"] + s["end_wrong_stop"] + s["end_step_limit"] == pytest.approx(1.0)
+    for e in rnd.episodes:
+        assert e.end == ("success" if e.success else "wrong_stop" if e.actions[-1] == STOP else "step_limit")
+        assert e.end != "step_limit" or e.path_length == 100
+    # the reset info says whether a start view shows the goal, and the split adds up
+    n_seen = s["n_goal_visible_at_start"]
+    assert all(e.goal_visible_at_start is not None for e in rnd.episodes)
+    seen = [e for e in rnd.episodes if e.goal_visible_at_start]
+    assert n_seen == len(seen)
+    if seen:
+        assert s["sr_goal_visible_at_start"] == pytest.approx(np.mean([e.success for e in seen]))

@@ -10,6 +10,8 @@ and for the shipped SynthHouse configuration (``zoo_configs/infonav_a2c.yml``), 
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 import torch as th
@@ -23,11 +25,24 @@ from sb3_infonav.diagnostics import collect_labelled_samples, fit_labelled_sampl
 
 
 def default_config() -> dict:
-    """The InfoNavA2C kwargs of the shipped SynthHouse configuration."""
+    """The InfoNavA2C kwargs of the shipped SynthHouse configuration (its pretrain stage shortened to one epoch)."""
     section = load_section(resolve_config_path(None), "InfoNav/SynthHouse-v0")
     kwargs = {k: v for k, v in section.items() if k not in ZOO_KEYS}
     kwargs["policy_kwargs"] = parse_policy_kwargs(kwargs.get("policy_kwargs"))
+    if section.get("pretrain_encoder") is not None:
+        kwargs["encoder_weights"] = _pretrained_for_the_default_config(kwargs["policy_kwargs"])
     return kwargs
+
+
+@functools.cache
+def _pretrained(state_dim: int):
+    from sb3_infonav.pretrain import pretrain_encoder, scene_images
+
+    return pretrain_encoder(scene_images("InfoNav/SynthHouse-v0", "train"), state_dim=state_dim, epochs=1, progress=False)
+
+
+def _pretrained_for_the_default_config(policy_kwargs: dict):
+    return _pretrained(int(policy_kwargs.get("state_dim", 512)))
 
 
 CONFIGS = {
@@ -78,7 +93,7 @@ def test_fixed_synthhouse_samples_are_fitted_in_500_updates(config, synthhouse_e
     assert len(samples.actions) == 300
     labels = samples.oracle_actions
     majority = float((labels == labels.mode().values).float().mean())
-    curve = fit_labelled_samples(model, samples, updates=500, eval_every=100)
+    curve = fit_labelled_samples(model, samples, updates=500, eval_every=50, stop_at=0.9)
     assert curve[0] < 0.7 and majority < 0.7  # not already fitted, nor fittable by one constant action
     assert max(curve.values()) >= 0.9, curve
     assert np.isfinite(list(curve.values())).all()

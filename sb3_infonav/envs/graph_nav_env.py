@@ -366,6 +366,7 @@ class GraphNavEnv(gym.Env):
             "shortest_path_length": self._shortest,
             "geodesic_distance": self._geo,
             "euclidean_distance": self._euclidean_to_goal(task.start),
+            "goal_in_views": self._goal_visible[task.start],
         }
         return self._obs(), info
 
