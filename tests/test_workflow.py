@@ -147,3 +147,25 @@ def test_curriculum_adds_one_category_per_stage():
     with pytest.raises(ValueError, match="stage_timesteps"):
         SceneCurriculum(["a", "b", "c"], stage_timesteps=[5])
     assert np.all([curriculum.stage_at(t) for t in (0, 19, 20, 40, 1000)] == np.array([0, 0, 1, 2, 2]))
+
+
+def test_the_paper_configuration_is_the_papers():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_infonav.cli_train import ZOO_KEYS, load_section
+
+    hp = load_section(resolve_config_path("infonav_a2c_paper.yml"), "InfoNav/THOR-v0")
+    assert hp["learning_rate"] == 1e-4 and hp["use_rms_prop"] and hp["ce_target"] == "oracle_action"
+    assert (hp["ce_coef"], hp["recon_coef"], hp["kl_coef"], hp["vf_coef"]) == (1.0, 0.01, 1e-4, 0.5)
+    assert "pretrain_encoder" not in hp and "visibility_coef" not in hp
+    kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
+    kwargs["policy_kwargs"] = parse_policy_kwargs(kwargs["policy_kwargs"])
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=1, env_kwargs=hp["env_kwargs"])
+    model = InfoNavA2C("MultiInputPolicy", env, device="cpu", **kwargs)
+    policy = model.policy
+    assert policy.observation_space["view_0"].shape == (3, 300, 300)
+    assert (policy.state_dim, policy.latent_dim, policy.controller_arch) == (512, 512, (1024, 512, 256))
+    assert len([m for m in policy.features_extractor.f.convs if isinstance(m, __import__("torch").nn.Conv2d)]) == 7
+    assert isinstance(policy.optimizer, __import__("torch").optim.RMSprop)
+    action, _ = model.predict(env.reset())
+    assert action.shape == (1,)

@@ -5,8 +5,9 @@
 # Paper settings (Wu et al. 2021, Appendix): 6 workers x 10 unrolled steps (batch 60), RMSprop lr 1e-4
 # (alpha 0.99, eps 1e-5: A2C's RMSprop defaults), gamma 0.99, n-step returns (gae_lambda 1.0), grad clip 0.5,
 # loss weights alpha (ce_coef) 1.0, beta (recon_coef) 0.01, gamma (kl_coef) 1e-4, omega (vf_coef) 0.5.
-# SynthHouse: a CPU budget (narrower state/latent/controller layers than the paper's 512/512/1024-512-256, lr 5e-4)
-# that trains on a 2-core CPU; the AI2-THOR and AVD budgets are starting points for a GPU machine.
+# SynthHouse: the CPU default, which departs from the paper where measurements said so (see its section);
+# the AI2-THOR and AVD budgets are starting points for a GPU machine. infonav_a2c_paper.yml is the paper's
+# configuration exactly.
 # TestHouse (the hand-made test scene) has a smoke-test budget.
 
 InfoNav/SynthHouse-v0:
