@@ -47,6 +47,10 @@ class PretrainedEncoder:
     config: dict[str, Any]
     history: list[dict[str, float]] = field(default_factory=list)
 
+    def __repr__(self) -> str:
+        c = self.config
+        return f"PretrainedEncoder({c.get('encoder')!r}, state_dim={c.get('state_dim')}, images={c.get('image_shape')})"
+
 
 def visible_class_labels(scene: SceneGraph, classes: Sequence[str]) -> np.ndarray:
     """(S, len(classes)) float32 multi-hot: the classes of the objects visible in each state's front view."""

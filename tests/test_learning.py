@@ -52,8 +52,10 @@ CONFIGS = {
 }
 
 
-def make(env, config) -> InfoNavA2C:
+def make(env, config, pretrained: bool = True) -> InfoNavA2C:
     kwargs = default_config() if config == "default" else dict(config)
+    if not pretrained:  # f's pretrained weights are for SynthHouse images: elsewhere f stays frozen at its init
+        kwargs.pop("encoder_weights", None)
     return InfoNavA2C("MultiInputPolicy", env, seed=0, device="cpu", **kwargs)
 
 
@@ -74,7 +76,7 @@ def _cue_accuracy(model, n=300) -> float:
 def test_cue_env_is_learned_in_100_updates(config):
     th.set_num_threads(2)
     env = make_vec_env(lambda: CueEnv(size=28), n_envs=6, seed=0)
-    model = make(env, CONFIGS[config])
+    model = make(env, CONFIGS[config], pretrained=False)
     model.learn(100 * model.n_steps * model.n_envs)
     assert model._n_updates <= 100
     assert _cue_accuracy(model) >= 0.95
