@@ -212,6 +212,43 @@ def load_into(f: SpectralConvEncoder, pretrained: PretrainedEncoder, source: str
     f.load_state_dict(pretrained.state_dict)
 
 
+def add_parser(subparsers: Any) -> None:
+    """``sb3-infonav pretrain``: f for ``InfoNavA2C(encoder_weights=...)`` and ``freeze_encoder=True``."""
+    p = subparsers.add_parser("pretrain", help="pretrain the encoder f on the objects visible in each view")
+    p.add_argument("--env", default="InfoNav/SynthHouse-v0", help="env id whose train split f learns from")
+    p.add_argument("--out", required=True, help="weights file to write (and OUT.json with the config and history)")
+    p.add_argument("--encoder", default="light", help="f's preset: light (64x64, default) or paper")
+    p.add_argument("--state-dim", type=int, default=256, help="size of f's states (the policy's state_dim)")
+    p.add_argument("--resolution", type=int, default=None, help="image side (default: the env's)")
+    p.add_argument("--epochs", type=int, default=8)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_pretrain_command)
+
+
+def _pretrain_command(args: Any) -> int:
+    env_kwargs = {} if args.resolution is None else {"resolution": args.resolution}
+    train = scene_images(args.env, "train", env_kwargs)
+    try:
+        held_out = scene_images(args.env, "val", env_kwargs)
+    except ValueError:
+        held_out = None
+    result = pretrain_encoder(
+        train,
+        held_out,
+        encoder=args.encoder,
+        state_dim=args.state_dim,
+        epochs=args.epochs,
+        seed=args.seed,
+        progress=not args.no_progress,
+    )
+    path = save_encoder(result, args.out)
+    last = result.history[-1]
+    held = f", held-out F1 {last['held_out_f1']:.3f}" if "held_out_f1" in last else ""
+    print(f"Wrote {path} ({len(result.config['classes'])} classes, {args.epochs} epochs{held})")
+    return 0
+
+
 __all__ = [
     "PretrainedEncoder",
     "load_encoder",

@@ -91,3 +91,31 @@ def test_encoder_weights_of_another_shape_are_a_clear_error(tmp_path):
     env = make_vec_env("InfoNav/TestHouse-v0", n_envs=1, env_kwargs=dict(resolution=32))
     with pytest.raises(ValueError, match="does not fit this policy's f"):
         InfoNavA2C("MultiInputPolicy", env, encoder_weights=path, policy_kwargs=SMALL, device="cpu")
+
+
+def test_pretrain_command_writes_weights_a_model_can_load(tmp_path, capsys):
+    from sb3_infonav.cli import main
+
+    out = tmp_path / "f.pt"
+    assert (
+        main(
+            [
+                "pretrain",
+                "--env",
+                "InfoNav/TestHouse-v0",
+                "--resolution",
+                "32",
+                "--state-dim",
+                "32",
+                "--epochs",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    assert "Wrote" in capsys.readouterr().out
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=1, env_kwargs=dict(resolution=32))
+    InfoNavA2C("MultiInputPolicy", env, encoder_weights=out, policy_kwargs=dict(SMALL, freeze_encoder=True), device="cpu")
