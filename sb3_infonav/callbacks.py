@@ -170,5 +170,7 @@ class NavEvalCallback(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
-        if not self.history or self.history[-1]["timesteps"] != self.num_timesteps:
+        # the final model, unless an evaluation saw it already (within the last rollout)
+        rollout = getattr(self.model, "n_steps", 1) * self.training_env.num_envs
+        if not self.history or self.num_timesteps - self.history[-1]["timesteps"] >= rollout:
             self.evaluate_now()
