@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import statistics
 import sys
 import time
@@ -99,7 +100,7 @@ def main() -> None:
             results = {"samples_per_s": rates, "median": medians, "ratios": ratios, "time_split": shares}
             json.dump(
                 {
-                    "command": "python benchmarks/bench_train.py " + " ".join(sys.argv[1:]),
+                    "command": "python benchmarks/bench_train.py " + shlex.join(sys.argv[1:]),
                     "args": vars(args),
                     **results,
                     "bytes_per_transition": buffers,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import subprocess
 import sys
 import time
@@ -83,7 +84,7 @@ def main() -> None:
         if args.json:  # after every variant, so that a cut-off run keeps what it measured
             args.json.parent.mkdir(parents=True, exist_ok=True)
             out = {
-                "command": "python benchmarks/fit_check.py " + " ".join(sys.argv[1:]),
+                "command": "python benchmarks/fit_check.py " + shlex.join(sys.argv[1:]),
                 "commit": commit,
                 "samples": len(labels),
                 "most_common_label_share": share,
