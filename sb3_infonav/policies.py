@@ -86,6 +86,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             "state_dim": state_dim,
             "n_views": n_views,
             "freeze": freeze_encoder,
+            "pixel_scale": 255.0 if kwargs.get("normalize_images", True) else 1.0,
         }
         super().__init__(
             observation_space,

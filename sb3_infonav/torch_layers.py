@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
@@ -182,6 +183,8 @@ class InfoNavExtractor(BaseFeaturesExtractor):
     :param n_views: how many views the model reads: 4, or 1 for the front view only (Ours-FroView)
     :param freeze: keep f fixed (no gradient, always in eval mode) and cache its state of every distinct image
         for the life of the extractor, so that f encodes each image once (see :mod:`sb3_infonav.pretrain`)
+    :param pixel_scale: what the policy divides uint8 images by before f reads them (255 with SB3's
+        ``normalize_images``, 1 without)
     """
 
     def __init__(
@@ -191,6 +194,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         state_dim: int = 512,
         n_views: int = 4,
         freeze: bool = False,
+        pixel_scale: float = 255.0,
     ) -> None:
         if not isinstance(observation_space, spaces.Dict):
             raise TypeError(f"InfoNavExtractor needs a Dict observation space, got {observation_space}")
@@ -218,6 +222,9 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         self.f = make_encoder(encoder, view_space.shape, state_dim)  # type: ignore[arg-type]
         self.frozen = freeze
         self._state_cache: dict[bytes, th.Tensor] = {}
+        # a frozen f keys its cache by the bytes of uint8 images; SB3 divides them by 255 (normalize_images)
+        self.uint8_images = view_space.dtype == np.uint8
+        self.pixel_scale = float(pixel_scale)
         if freeze:
             self.f.requires_grad_(False)
             self.f.eval()
@@ -263,26 +270,30 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         return super().load_state_dict(*args, **kwargs)
 
     def _encode_frozen(self, images: th.Tensor) -> th.Tensor:
-        """f(images) from the cache, encoding only images never seen before (keys: 128-bit BLAKE2 digests)."""
+        """f(images) from the cache, encoding only images never seen before (keys: 128-bit BLAKE2 digests).
+
+        The images are uint8 observations divided by ``pixel_scale`` (SB3's preprocessing), so multiplying back and
+        rounding recovers their bytes exactly: equal keys mean equal images, without comparing the images.
+        """
         import hashlib
 
-        found = distinct_images(images)
-        distinct, inverse = found if found is not None else (images, None)
-        as_bytes = distinct.reshape(len(distinct), -1)
-        u8 = (as_bytes * 255).round().to(th.uint8)
-        if th.equal(u8.to(as_bytes.dtype) / 255, as_bytes):  # images that came from uint8: hash 1 byte a pixel
-            as_bytes = u8
-        rows = as_bytes.cpu().numpy()
+        flat = images.reshape(len(images), -1)
+        if self.uint8_images:
+            rows = (flat * self.pixel_scale).round_().to(th.uint8).cpu().numpy()
+        else:  # any other dtype: hash the values themselves
+            rows = flat.detach().cpu().numpy()
         keys = [hashlib.blake2b(row.tobytes(), digest_size=16).digest() for row in rows]
         cache = self._state_cache
-        missing = [i for i, k in enumerate(keys) if k not in cache]
+        missing: dict[bytes, int] = {}
+        for i, k in enumerate(keys):
+            if k not in cache and k not in missing:
+                missing[k] = i
         if missing:
             with th.no_grad():
-                new = self.f(distinct[missing])
-            for i, state in zip(missing, new):
-                cache[keys[i]] = state
-        states = th.stack([cache[k] for k in keys])
-        return states if inverse is None else states[inverse]
+                new = self.f(images[list(missing.values())])
+            for k, state in zip(missing, new):
+                cache[k] = state
+        return th.stack([cache[k] for k in keys])
 
     @property
     def layout(self) -> tuple[int, int, int]:
