@@ -330,7 +330,7 @@ class InfoNavA2C(A2C):
             ce = -th.logsumexp(log_pi.masked_fill(~target, float("-inf")), dim=1)
         else:
             ce = -log_pi.gather(1, a_gt.clamp(min=0).unsqueeze(1)).squeeze(1)
-        ce_loss = _masked_mean(th.where(labelled > 0, ce, th.zeros_like(ce)), labelled)
+        ce_loss = _masked_mean(ce, labelled)  # finite everywhere: the target set is never empty
         greedy = out.logits.argmax(dim=1)
         hit = shortest.gather(1, greedy.unsqueeze(1)).squeeze(1) | (greedy == a_gt)
         oracle_accuracy = _masked_mean(hit.float(), labelled).detach()

@@ -79,3 +79,17 @@ class DropInfo(gym.Wrapper):
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, _ = self.env.step(action)
         return obs, reward, terminated, truncated, {}
+
+
+def cue_accuracy(model, n: int = 300, size: int = 14) -> float:
+    """Share of ``n`` fresh CueEnv states where the model's most likely action is the painted cue."""
+    env = CueEnv(size=size)
+    obs, _ = env.reset(seed=123)
+    correct = 0
+    for _ in range(n):
+        action, _ = model.predict(obs, deterministic=True)
+        correct += int(action) == cue_of(obs["view_0"])
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            obs, _ = env.reset()
+    return correct / n

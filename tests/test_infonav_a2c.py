@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-from cue_env import SMALL_POLICY, CueEnv, DropInfo, cue_of
+from cue_env import SMALL_POLICY, CueEnv, DropInfo, cue_accuracy, cue_of
 from stable_baselines3 import A2C
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -65,26 +65,13 @@ def test_buffer_stores_images_as_uint8_and_reports_its_size():
     assert image_bytes <= buffer.bytes_per_transition < image_bytes + 100
 
 
-def _accuracy_on_fresh_states(model, n=300):
-    env = CueEnv()
-    obs, _ = env.reset(seed=123)
-    correct = 0
-    for _ in range(n):
-        action, _ = model.predict(obs, deterministic=True)
-        correct += int(action) == cue_of(obs["view_0"])
-        obs, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            obs, _ = env.reset()
-    return correct / n
-
-
 @pytest.mark.parametrize("label_shift", [0, 1])
 def test_label_alignment_behaviour_cloning(label_shift):
     """BC (ce only) learns the cue from aligned labels; a label shifted by one step carries no information."""
     env = make_vec_env(CueEnv, n_envs=8, seed=0, env_kwargs=dict(label_shift=label_shift))
     model = make_model(env, n_steps=4, learning_rate=1e-3, ce_coef=1.0, recon_coef=0.0, kl_coef=0.0, vf_coef=0.0)
     model.learn(3000)
-    accuracy = _accuracy_on_fresh_states(model)
+    accuracy = cue_accuracy(model)
     if label_shift == 0:
         assert accuracy >= 0.95
     else:

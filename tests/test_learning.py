@@ -15,7 +15,7 @@ import functools
 import numpy as np
 import pytest
 import torch as th
-from cue_env import CueEnv, cue_of
+from cue_env import CueEnv, cue_accuracy
 from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_infonav  # noqa: F401
@@ -59,19 +59,6 @@ def make(env, config, pretrained: bool = True) -> InfoNavA2C:
     return InfoNavA2C("MultiInputPolicy", env, seed=0, device="cpu", **kwargs)
 
 
-def _cue_accuracy(model, n=300) -> float:
-    env = CueEnv(size=28)
-    obs, _ = env.reset(seed=123)
-    correct = 0
-    for _ in range(n):
-        action, _ = model.predict(obs, deterministic=True)
-        correct += int(action) == cue_of(obs["view_0"])
-        obs, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            obs, _ = env.reset()
-    return correct / n
-
-
 @pytest.mark.parametrize("config", list(CONFIGS))
 def test_cue_env_is_learned_in_100_updates(config):
     th.set_num_threads(2)
@@ -79,7 +66,7 @@ def test_cue_env_is_learned_in_100_updates(config):
     model = make(env, CONFIGS[config], pretrained=False)
     model.learn(100 * model.n_steps * model.n_envs)
     assert model._n_updates <= 100
-    assert _cue_accuracy(model) >= 0.95
+    assert cue_accuracy(model, size=28) >= 0.95
 
 
 @pytest.fixture(scope="module")

@@ -103,7 +103,6 @@ class _SceneRuntime:
             for tv in scene.target_views(obj.id).tolist():
                 self.targets.setdefault(obj.name, []).append((obj.id, tv))
 
-
     def goal_in_views(self, object_id: int) -> list[int]:
         """Per state, a bitmask of the four views (bit k for view_k) in which ``object_id`` is visible."""
         bits = self._goal_in_views.get(object_id)
