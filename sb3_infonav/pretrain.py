@@ -65,10 +65,75 @@ def visible_class_labels(scene: SceneGraph, classes: Sequence[str]) -> np.ndarra
     return labels
 
 
+def visible_class_geometry(scene: SceneGraph, classes: Sequence[str], visibility_distance: float = 1.5) -> np.ndarray:
+    """(S, len(classes), 3) float32: per visible class, its nearest instance's distance (in units of
+    ``visibility_distance``) and the sine and cosine of its bearing from the heading; NaN where the class is not
+    visible or the scene has no object positions.
+
+    Object classes alone say *what* is in view; whether the agent stands where the target image was taken
+    (the success test) depends on *where* it is, so f also learns how far away and how far off-centre it is.
+    """
+    index = {c: i for i, c in enumerate(classes)}
+    out = np.full((scene.num_states, len(classes), 3), np.nan, np.float32)
+    ptr, ids = np.asarray(scene.visible_ptr), np.asarray(scene.visible_ids)
+    rows = np.repeat(np.arange(scene.num_states), np.diff(ptr))
+    objects = {o.id: o for o in scene.objects}
+    cols = np.array([index.get(objects[int(i)].name, -1) if int(i) in objects else -1 for i in ids], np.int64)
+    placed = np.array([int(i) in objects and objects[int(i)].position is not None for i in ids], bool)
+    keep = (cols >= 0) & placed
+    if not keep.any():
+        return out
+    rows, cols = rows[keep], cols[keep]
+    obj = np.array([objects[int(i)].position for i in ids[keep]], np.float64)
+    agent = np.asarray(scene.positions, np.float64)[np.asarray(scene.location)[rows]]
+    heading = np.deg2rad(np.asarray(scene.heading, np.float64)[rows])
+    d = obj - agent
+    # heading is clockwise from north; the floor plane's y axis points south
+    fwd = np.stack([np.sin(heading), -np.cos(heading)], axis=1)
+    bearing = np.arctan2(fwd[:, 0] * d[:, 1] - fwd[:, 1] * d[:, 0], (fwd * d).sum(axis=1))
+    dist = np.linalg.norm(d, axis=1) / visibility_distance
+    # the nearest instance of each class: write the farthest first so that the nearest overwrites it
+    order = np.argsort(-dist)
+    r, c = rows[order], cols[order]
+    out[r, c, 0] = dist[order]
+    out[r, c, 1] = np.sin(bearing[order])
+    out[r, c, 2] = np.cos(bearing[order])
+    return out
+
+
+def place_triples(scenes: Sequence[SceneGraph], anchors_per_object: int = 8, seed: int = 0) -> np.ndarray:
+    """(N, 3) int64 indices into the scenes' concatenated images: an anchor view of an object, a view of the same
+    object from within the success distance of the anchor's location (stopping there would succeed), and one from
+    farther away (a wrong stop: the object in sight, the place wrong). The stop decision is this comparison.
+    """
+    rng = np.random.default_rng(seed)
+    triples, offset = [], 0
+    for scene in scenes:
+        pos = np.asarray(scene.positions)[np.asarray(scene.location)]
+        for o in scene.objects:
+            views = scene.target_views(o.id)
+            if len(views) < 3:
+                continue
+            for anchor in rng.choice(views, size=min(anchors_per_object, len(views)), replace=False):
+                near = np.linalg.norm(pos[views] - pos[anchor], axis=1) <= scene.success_distance + 1e-6
+                near_others = views[near & (views != anchor)]
+                far = views[~near]
+                if len(near_others) and len(far):
+                    k = min(len(near_others), len(far), 4)
+                    a = np.full(k, anchor)
+                    triples.append(np.stack([a, rng.choice(near_others, k), rng.choice(far, k)], 1) + offset)
+        offset += scene.num_states
+    return np.concatenate(triples) if triples else np.zeros((0, 3), np.int64)
+
+
 def _images_and_labels(images: Sequence[np.ndarray], scenes: Sequence[SceneGraph], classes: Sequence[str]):
     x = np.concatenate([np.asarray(im) for im in images])
     y = np.concatenate([visible_class_labels(s, classes) for s in scenes])
     return x, y
+
+
+def _geometry(scenes: Sequence[SceneGraph], classes: Sequence[str]) -> np.ndarray:
+    return np.concatenate([visible_class_geometry(s, classes) for s in scenes])
 
 
 def scene_images(
@@ -104,6 +169,8 @@ def pretrain_encoder(
     batch_size: int = 256,
     learning_rate: float = 1e-3,
     seed: int = 0,
+    geometry_coef: float = 0.0,
+    place_coef: float = 0.0,
     device: str = "cpu",
     progress: bool = True,
 ) -> PretrainedEncoder:
@@ -113,6 +180,10 @@ def pretrain_encoder(
     :param held_out: scenes and images to report accuracy and F1 on after each epoch (never trained on)
     :param encoder: f's preset or kwargs (as for :class:`~sb3_infonav.policies.InfoNavPolicy`)
     :param state_dim: size of f's states; must match the policy's ``state_dim``
+    :param geometry_coef: weight of a second head's squared error on each visible class's distance and bearing
+        (:func:`visible_class_geometry`); 0 trains on the classes alone
+    :param place_coef: weight of a pair head's cross-entropy on "would stopping at this view succeed for that
+        target view" (:func:`place_triples`, a quarter batch of triples per batch); 0 leaves it out
     """
     from tqdm.auto import tqdm
 
@@ -124,7 +195,16 @@ def pretrain_encoder(
     th.manual_seed(seed)
     f = make_encoder(encoder, image_shape, state_dim).to(device)
     head = nn.Linear(state_dim, len(classes)).to(device)
-    opt = th.optim.Adam([*f.parameters(), *head.parameters()], lr=learning_rate)
+    geometry_head = nn.Linear(state_dim, 3 * len(classes)).to(device)
+    # the pair head sees both states and their products and differences, as a Siamese comparison
+    place_head = nn.Sequential(nn.Linear(4 * state_dim, 256), nn.ReLU(), nn.Linear(256, 1)).to(device)
+    opt = th.optim.Adam(
+        [*f.parameters(), *head.parameters(), *geometry_head.parameters(), *place_head.parameters()], lr=learning_rate
+    )
+    geometry = th.as_tensor(_geometry(scenes, classes)) if geometry_coef > 0 else None
+    triples = th.as_tensor(place_triples(scenes, seed=seed)) if place_coef > 0 else None
+    if triples is not None and len(triples) == 0:
+        raise ValueError("place_coef > 0 needs objects seen from both near and far, and the training scenes have none")
     xt = th.as_tensor(x).permute(0, 3, 1, 2)  # uint8, channel-first as SB3 feeds images
     yt = th.as_tensor(y)
     pos = yt.mean(0).clamp(1e-3, 1 - 1e-3)
@@ -144,8 +224,24 @@ def pretrain_encoder(
         total = 0.0
         for i in range(0, len(xt), batch_size):
             idx = order[i : i + batch_size]
-            logits = head(f(xt[idx].to(device).float() / 255.0))
-            loss = F.binary_cross_entropy_with_logits(logits, yt[idx].to(device), pos_weight=pos_weight)
+            if triples is not None:
+                pick = triples[th.randint(len(triples), (batch_size // 4,), generator=g)]
+                idx = th.cat([idx, pick.T.reshape(-1)])
+            state = f(xt[idx].to(device).float() / 255.0)
+            if triples is not None:
+                state, (anchor, near, far) = state[: -3 * len(pick)], state[-3 * len(pick) :].chunk(3)
+                a, b = th.cat([anchor, anchor]), th.cat([near, far])
+                same_place = place_head(th.cat([a, b, a * b, (a - b).abs()], 1)).squeeze(1)
+                label = th.cat([th.ones(len(pick)), th.zeros(len(pick))]).to(device)
+                idx = idx[: -3 * len(pick)]
+            loss = F.binary_cross_entropy_with_logits(head(state), yt[idx].to(device), pos_weight=pos_weight)
+            if geometry is not None:
+                target = geometry[idx].to(device)
+                seen = ~th.isnan(target)
+                pred = geometry_head(state).view_as(target)
+                loss = loss + geometry_coef * F.mse_loss(pred[seen], target[seen]) if seen.any() else loss
+            if triples is not None:
+                loss = loss + place_coef * F.binary_cross_entropy_with_logits(same_place, label)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -171,6 +267,8 @@ def pretrain_encoder(
         "classes": classes,
         "epochs": epochs,
         "seed": seed,
+        "geometry_coef": geometry_coef,
+        "place_coef": place_coef,
     }
     return PretrainedEncoder({k: v.detach().cpu() for k, v in f.state_dict().items()}, config, history)
 
@@ -222,6 +320,12 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--resolution", type=int, default=None, help="image side (default: the env's)")
     p.add_argument("--epochs", type=int, default=8)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--geometry-coef", type=float, default=0.0, help="weight of the distance and bearing of each visible class"
+    )
+    p.add_argument(
+        "--place-coef", type=float, default=0.0, help="weight of the same-place pair term (near vs far views of a goal)"
+    )
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_pretrain_command)
 
@@ -240,6 +344,8 @@ def _pretrain_command(args: Any) -> int:
         state_dim=args.state_dim,
         epochs=args.epochs,
         seed=args.seed,
+        geometry_coef=args.geometry_coef,
+        place_coef=args.place_coef,
         progress=not args.no_progress,
     )
     path = save_encoder(result, args.out)
@@ -253,8 +359,10 @@ __all__ = [
     "PretrainedEncoder",
     "load_encoder",
     "load_into",
+    "place_triples",
     "pretrain_encoder",
     "save_encoder",
     "scene_images",
+    "visible_class_geometry",
     "visible_class_labels",
 ]
