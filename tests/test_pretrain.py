@@ -9,7 +9,15 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_infonav  # noqa: F401
 from sb3_infonav import InfoNavA2C
-from sb3_infonav.pretrain import load_encoder, pretrain_encoder, save_encoder, scene_images, visible_class_labels
+from sb3_infonav.pretrain import (
+    load_encoder,
+    place_triples,
+    pretrain_encoder,
+    save_encoder,
+    scene_images,
+    visible_class_geometry,
+    visible_class_labels,
+)
 from sb3_infonav.scenes import make_test_scene
 
 SMALL = dict(state_dim=32, latent_dim=16, controller_arch=(64, 32))
@@ -32,6 +40,49 @@ def test_visible_class_labels_are_the_classes_of_the_visible_objects():
         expected = {names[int(i)] for i in scene.visible_objects(s)}
         assert {classes[j] for j in np.flatnonzero(labels[s])} == expected
     assert labels.any()
+
+
+def test_geometry_labels_are_the_nearest_visible_instance_in_front():
+    scene = make_test_scene(resolution=16)
+    classes = sorted({o.name for o in scene.objects})
+    geometry = visible_class_geometry(scene, classes)
+    labels = visible_class_labels(scene, classes)
+    assert geometry.shape == (scene.num_states, len(classes), 3)
+    # defined exactly where the class is visible
+    np.testing.assert_array_equal(~np.isnan(geometry[..., 0]), labels > 0)
+    seen = labels > 0
+    dist, sin, cos = geometry[..., 0][seen], geometry[..., 1][seen], geometry[..., 2][seen]
+    np.testing.assert_allclose(sin**2 + cos**2, 1.0, rtol=1e-5)
+    assert (dist > 0).all()
+    # a visible object is ahead, not behind: its bearing is within the field of view (plus its extent)
+    assert np.median(cos) > 0.5 and (cos > 0).mean() > 0.9
+    # the distance is that of a visible instance, never nearer than the class's nearest instance
+    pos = np.asarray(scene.positions)[np.asarray(scene.location)]
+    for s in np.flatnonzero(seen.any(axis=1))[:20]:
+        for c in np.flatnonzero(seen[s]):
+            nearest = min(np.linalg.norm(np.asarray(o.position) - pos[s]) for o in scene.objects if o.name == classes[c])
+            assert geometry[s, c, 0] * 1.5 >= nearest - 1e-5
+
+
+def test_place_triples_pair_a_target_view_with_a_near_and_a_far_view_of_its_object():
+    scene = make_test_scene(resolution=16)
+    triples = place_triples([scene], seed=0)
+    assert len(triples) > 0
+    pos = np.asarray(scene.positions)[np.asarray(scene.location)]
+    for anchor, near, far in triples:
+        assert anchor != near
+        assert np.linalg.norm(pos[near] - pos[anchor]) <= scene.success_distance + 1e-6
+        assert np.linalg.norm(pos[far] - pos[anchor]) > scene.success_distance
+        shared = set(scene.visible_objects(anchor)) & set(scene.visible_objects(near)) & set(scene.visible_objects(far))
+        assert shared, (anchor, near, far)
+
+
+def test_pretraining_with_geometry_and_place_terms_learns(tmp_path):
+    train = scene_images("InfoNav/TestHouse-v0", "train", {"resolution": 32})
+    result = pretrain_encoder(train, state_dim=32, epochs=3, geometry_coef=1.0, place_coef=1.0, progress=False)
+    history = result.history
+    assert history[-1]["train_loss"] < history[0]["train_loss"]
+    assert result.config["geometry_coef"] == 1.0 and result.config["place_coef"] == 1.0
 
 
 def test_pretraining_learns_and_round_trips_without_pickles(pretrained):
