@@ -27,7 +27,7 @@ def stop_pairs(scenes, images, f, targets_per_object: int, seed: int):
     rng = np.random.default_rng(seed)
     states, views, targets, labels, offset = [], [], [], [], 0
     for scene, im in zip(scenes, images):
-        x = th.as_tensor(np.asarray(im)).permute(0, 3, 1, 2)
+        x = th.from_numpy(np.array(im)).permute(0, 3, 1, 2)
         with th.no_grad():
             states.append(th.cat([f(x[i : i + 512].float() / 255.0) for i in range(0, len(x), 512)]))
         pos = np.asarray(scene.positions)[np.asarray(scene.location)]
