@@ -17,6 +17,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.preprocessing import preprocess_obs
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
@@ -112,7 +113,23 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
 
     def _preprocess_image(self, images: th.Tensor) -> th.Tensor:
         """An image batch stored like the observations (uint8, channel-first) as f reads it."""
+        if self.features_extractor.reads_uint8:
+            return images
         return images.float() / 255.0 if self.normalize_images else images.float()
+
+    def preprocess(self, obs: PyTorchObs) -> dict[str, th.Tensor]:
+        """SB3's preprocessing, except that a frozen f takes its uint8 images as they are: it keys its cache by their
+        bytes and converts to floats only the images it has never seen."""
+        if not self.features_extractor.reads_uint8:
+            return preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)  # type: ignore[return-value]
+        images = self.features_extractor.image_keys
+        return {
+            k: v if k in images else preprocess_obs(v, self.observation_space[k], normalize_images=self.normalize_images)
+            for k, v in obs.items()  # type: ignore[union-attr]
+        }
+
+    def extract_features(self, obs: PyTorchObs, features_extractor: BaseFeaturesExtractor | None = None) -> th.Tensor:  # type: ignore[override]
+        return (features_extractor or self.features_extractor)(self.preprocess(obs))
 
     def _evaluate(self, latent: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
         logits = self.action_net(latent)
@@ -242,7 +259,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         :param detach_target: stop the gradient at f(x^gt_{t+1}), so that the reconstruction moves s_{t+1}
             towards the state of the true next view and not f towards the generated state
         """
-        preprocessed = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
+        preprocessed = self.preprocess(obs)
         extra = None if oracle_next_views is None else self._preprocess_image(oracle_next_views)
         features, target_state = self.features_extractor.encode(preprocessed, extra)  # type: ignore[arg-type]
         if target_state is not None and detach_target:

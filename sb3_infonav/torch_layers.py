@@ -225,6 +225,9 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         # a frozen f keys its cache by the bytes of uint8 images; SB3 divides them by 255 (normalize_images)
         self.uint8_images = view_space.dtype == np.uint8
         self.pixel_scale = float(pixel_scale)
+        # the policy then skips SB3's float conversion of these keys (InfoNavPolicy.preprocess)
+        self.reads_uint8 = freeze and self.uint8_images
+        self.image_keys = frozenset([*self.view_keys, *(["target"] if self.target_is_image else [])])
         if freeze:
             self.f.requires_grad_(False)
             self.f.eval()
@@ -272,13 +275,15 @@ class InfoNavExtractor(BaseFeaturesExtractor):
     def _encode_frozen(self, images: th.Tensor) -> th.Tensor:
         """f(images) from the cache, encoding only images never seen before (keys: 128-bit BLAKE2 digests).
 
-        The images are uint8 observations divided by ``pixel_scale`` (SB3's preprocessing), so multiplying back and
-        rounding recovers their bytes exactly: equal keys mean equal images, without comparing the images.
+        The images are uint8 observations, as they are or divided by ``pixel_scale`` (SB3's preprocessing: then
+        multiplying back and rounding recovers their bytes exactly), so equal keys mean equal images.
         """
         import hashlib
 
         flat = images.reshape(len(images), -1)
-        if self.uint8_images:
+        if images.dtype == th.uint8:
+            rows = flat.cpu().numpy()
+        elif self.uint8_images:
             rows = (flat * self.pixel_scale).round_().to(th.uint8).cpu().numpy()
         else:  # any other dtype: hash the values themselves
             rows = flat.detach().cpu().numpy()
@@ -289,8 +294,11 @@ class InfoNavExtractor(BaseFeaturesExtractor):
             if k not in cache and k not in missing:
                 missing[k] = i
         if missing:
+            new_images = images[list(missing.values())]
+            if new_images.dtype == th.uint8:  # as SB3 would have preprocessed them
+                new_images = new_images.float() / self.pixel_scale
             with th.no_grad():
-                new = self.f(images[list(missing.values())])
+                new = self.f(new_images)
             for k, state in zip(missing, new):
                 cache[k] = state
         return th.stack([cache[k] for k in keys])

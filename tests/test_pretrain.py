@@ -170,3 +170,21 @@ def test_pretrain_command_writes_weights_a_model_can_load(tmp_path, capsys):
     assert "Wrote" in capsys.readouterr().out
     env = make_vec_env("InfoNav/TestHouse-v0", n_envs=1, env_kwargs=dict(resolution=32))
     InfoNavA2C("MultiInputPolicy", env, encoder_weights=out, policy_kwargs=dict(SMALL, freeze_encoder=True), device="cpu")
+
+
+def test_frozen_f_reads_uint8_images_and_gives_the_states_of_sb3_preprocessing():
+    from stable_baselines3.common.policies import BaseModel
+
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=3, seed=0, env_kwargs=dict(resolution=32))
+    model = InfoNavA2C("MultiInputPolicy", env, policy_kwargs=dict(SMALL, freeze_encoder=True), seed=0, device="cpu")
+    policy = model.policy
+    obs, _ = policy.obs_to_tensor(env.reset())
+    assert obs["view_0"].dtype == th.uint8
+    pre = policy.preprocess(obs)
+    assert pre["view_0"].dtype == th.uint8 and pre["prev_action"].dtype == th.float32  # one-hot as SB3 gives it
+    with th.no_grad():
+        fast = policy.extract_features(obs)
+        policy.features_extractor.clear_cache()
+        # SB3's own path: every image converted to floats in [0, 1] first
+        reference = BaseModel.extract_features(policy, obs, policy.features_extractor)
+    assert th.equal(fast, reference)
