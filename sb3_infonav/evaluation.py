@@ -29,9 +29,9 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from sb3_infonav.envs.graph_nav_env import GraphNavEnv, NavTask, load_tasks
+from sb3_infonav.envs.graph_nav_env import GraphNavEnv, NavTask, task_from_entry
 from sb3_infonav.envs.oracle import SceneOracle
-from sb3_infonav.scenes.scene_graph import ACTIONS, STOP, SceneGraph
+from sb3_infonav.scenes.scene_graph import ACTIONS, IMAGE_GOAL, STOP, SceneGraph
 
 #: Shortest paths of at least this many actions (stop included) form the "L >= 5" columns of Table I.
 MIN_LONG_PATH = 5
@@ -471,11 +471,10 @@ def read_tasks(path: str | os.PathLike[str], env: GraphNavEnv) -> list[NavTask]:
     if not isinstance(entries, list):
         raise ValueError(f'task list {path} must hold a list of tasks or {{"tasks": [...]}}, got {type(raw).__name__}')
     problems, tasks = [], []
+    scenes = {n: env.scene_graph(n) for n in env.scene_names}
     for i, entry in enumerate(entries):
         try:
-            if not isinstance(entry, Mapping):
-                raise ValueError(f"expected a dict with scene, start, goal_object, target_view, got {entry!r}")
-            task = load_tasks([entry])[0]
+            task = task_from_entry(entry, scenes)
             check_task(env, task)
             tasks.append(task)
         except (ValueError, KeyError, TypeError) as e:
@@ -502,7 +501,8 @@ def check_task(env: GraphNavEnv, task: NavTask) -> None:
         raise ValueError(f"start {task.start} is not a state of {task.scene!r} (0..{scene.num_states - 1})")
     if not 0 <= task.target_view < scene.num_states:
         raise ValueError(f"target_view {task.target_view} is not a state of {task.scene!r} (0..{scene.num_states - 1})")
-    scene.object(task.goal_object)  # KeyError naming the scene and the id
+    if task.goal_object != IMAGE_GOAL:
+        scene.object(task.goal_object)  # KeyError naming the scene and the id
     env.reset(options={"task": task})  # the env's own reachability check
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from sb3_infonav.envs.graph_nav_env import GraphNavEnv, NavTask
 from sb3_infonav.evaluation import EpisodeResult, goal_locations, replay_states
-from sb3_infonav.scenes.scene_graph import ACTIONS, SceneGraph
+from sb3_infonav.scenes.scene_graph import ACTIONS, IMAGE_GOAL, SceneGraph
 
 #: Fig. 3 PNG, pixels (width, height)
 DISTANCE_PLOT_SIZE = (1000, 400)
@@ -137,8 +137,8 @@ def draw_trajectory(ax: Any, env: GraphNavEnv, episode: EpisodeResult) -> None:
     goals = pos[goal_locations(env, task)]
     ax.scatter(pos[:, 0], pos[:, 1], s=10, c=_REACHABLE, alpha=0.55, linewidths=0, label="reachable")
     ax.scatter(goals[:, 0], goals[:, 1], s=70, facecolors="none", edgecolors=_GOAL, linewidths=1.0, label="goal set")
-    obj = scene.object(task.goal_object)
-    if obj.position is not None:
+    obj = scene.object(task.goal_object) if task.goal_object != IMAGE_GOAL else None
+    if obj is not None and obj.position is not None:
         ax.scatter([obj.position[0]], [obj.position[1]], s=40, marker="s", c=_GOAL, alpha=0.5, label=obj.name)
     ax.plot(path[:, 0], path[:, 1], "-", color=_PATH, lw=2.0, alpha=0.85, label="path")
     heading = float(scene.heading[task.start])
@@ -155,7 +155,7 @@ def draw_trajectory(ax: Any, env: GraphNavEnv, episode: EpisodeResult) -> None:
     ax.tick_params(labelsize=7)
     outcome = "success" if episode.success else "failure"
     ax.set_title(
-        f"{outcome}: {task.scene} / {task.goal_class}\n"
+        f"{outcome}: {task.scene} / {task.goal_class or 'goal image'}\n"
         f"geo {episode.geodesic_distance:.1f} m, L={episode.shortest_path_length}, p={episode.path_length}, "
         f"SPL={episode.spl:.2f}",
         fontsize=8,
@@ -302,7 +302,7 @@ def episode_frames(env: GraphNavEnv, episode: EpisodeResult) -> list[np.ndarray]
         tiles = [cv2.resize(_rgb(images[v]), (t, t), interpolation=cv2.INTER_NEAREST) for v in views[s]]
         row = np.concatenate([*tiles, target], axis=1)
         bar = np.full((label_h, row.shape[1], 3), 245, np.uint8)
-        for j, name in enumerate(("front", "right", "back", "left", f"target: {task.goal_class}")):
+        for j, name in enumerate(("front", "right", "back", "left", f"target: {task.goal_class or 'goal image'}")):
             cv2.putText(bar, name, (4 + j * t, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (40, 40, 40), 1, cv2.LINE_AA)
         m = canvas.frame(pos[loc[states[: k + 1]]], pos[loc[task.start]], pos[loc[task.target_view]], float(scene.heading[s]))
         if k == 0:

@@ -58,15 +58,65 @@ class NavTask:
         )
 
 
-def load_tasks(tasks: str | os.PathLike[str] | Sequence[Mapping[str, Any] | NavTask]) -> list[NavTask]:
-    """A task list from a JSON file (a list of task dicts, or ``{"tasks": [...]}``) or from a sequence."""
+def task_from_entry(entry: Mapping[str, Any] | NavTask, scenes: Mapping[str, SceneGraph] | None = None) -> NavTask:
+    """One task-list entry as a NavTask: this project's dict, or one of the authors' published formats.
+
+    - ``{"scene", "start", "goal_object", "target_view"}``: this project's (``NavTask.to_dict()``).
+    - ``{"scene", "start_image", "goal_image"}``: the authors' AVD lists, an image goal
+      (:func:`~sb3_infonav.scenes.avd.avd_task`).
+    - ``{"world", "st_position", "st_rotation", "ed_position", "ed_rotation", "goalname"}``: the authors'
+      AI2-THOR lists (:func:`~sb3_infonav.scenes.thor.thor_task`).
+
+    :param scenes: scene name -> scene graph; the authors' formats name images and poses, which only a scene resolves
+    """
+    if isinstance(entry, NavTask):
+        return entry
+    if not isinstance(entry, Mapping):
+        raise ValueError(f"expected a dict with scene, start, goal_object, target_view, got {entry!r}")
+    if "start_image" in entry or "goal_image" in entry:
+        from sb3_infonav.scenes.avd import avd_task as resolve
+
+        name = entry.get("scene")
+    elif "st_position" in entry or "ed_position" in entry:
+        from sb3_infonav.scenes.thor import thor_task as resolve
+
+        name = entry.get("world")
+    else:
+        return NavTask.from_dict(entry)
+    scene = (scenes or {}).get(str(name))
+    if scene is None:
+        raise ValueError(f"task {dict(entry)} names scene {name!r}, which is not loaded ({sorted(scenes or {})})")
+    return NavTask.from_dict(resolve(entry, scene))
+
+
+def load_tasks(
+    tasks: str | os.PathLike[str] | Sequence[Mapping[str, Any] | NavTask], scenes: Mapping[str, SceneGraph] | None = None
+) -> list[NavTask]:
+    """A task list from a JSON file (a list of task dicts, or ``{"tasks": [...]}``) or from a sequence.
+
+    :param scenes: scene name -> scene graph, to resolve the authors' lists (:func:`task_from_entry`)
+    :raises ValueError: naming the file and the entry at fault
+    """
+    where = ""
     if isinstance(tasks, (str, os.PathLike)):
         path = Path(tasks)
         if not path.is_file():
             raise FileNotFoundError(f"task list {path} does not exist")
-        data = json.loads(path.read_text())
-        tasks = data["tasks"] if isinstance(data, dict) else data
-    return [t if isinstance(t, NavTask) else NavTask.from_dict(t) for t in tasks]
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"task list {path} is not valid JSON: {e}") from None
+        tasks = data["tasks"] if isinstance(data, dict) and "tasks" in data else data
+        if not isinstance(tasks, list):
+            raise ValueError(f'task list {path} must hold a list of tasks or {{"tasks": [...]}}')
+        where = f"task list {path}: "
+    out = []
+    for i, t in enumerate(tasks):
+        try:
+            out.append(task_from_entry(t, scenes))
+        except (ValueError, KeyError, TypeError) as e:
+            raise ValueError(f"{where}entry {i}: {e}") from None
+    return out
 
 
 def save_tasks(tasks: Sequence[NavTask], path: str | os.PathLike[str], **meta: Any) -> Path:
@@ -185,7 +235,7 @@ class GraphNavEnv(gym.Env):
             for name, rt in self._runtimes.items()
         }
         self.goal_class_names = sorted({c for cs in self._scene_classes.values() for c in cs})
-        self.task_list = load_tasks(tasks) if tasks is not None else None
+        self.task_list = load_tasks(tasks, {n: rt.scene for n, rt in self._runtimes.items()}) if tasks is not None else None
         if self.task_list is None:
             self._sampled_scenes = [n for n, cs in self._scene_classes.items() if cs]
             if not self._sampled_scenes:

@@ -15,7 +15,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from sb3_infonav.scenes.scene_graph import MOVE_ACTIONS, STOP, SceneGraph
+from sb3_infonav.scenes.scene_graph import IMAGE_GOAL, MOVE_ACTIONS, STOP, SceneGraph
 
 #: ``oracle_action`` of a state from which the goal set cannot be reached (one-way edges, e.g. AVD).
 UNREACHABLE = -1
@@ -79,8 +79,13 @@ class SceneOracle:
     def goal_set(self, object_id: int, target_view: int, success_distance: float | None = None) -> np.ndarray:
         """States where stopping succeeds: ``object_id`` in the front view, within the distance of the target view.
 
+        With ``object_id == IMAGE_GOAL`` the goal is the target view's place: within the distance of its
+        location and within the scene's heading tolerance of its heading (:meth:`image_goal_set`).
+
         :param success_distance: metres; the scene's own threshold when None
         """
+        if object_id == IMAGE_GOAL:
+            return self.image_goal_set(target_view, success_distance)
         scene = self.scene
         d = scene.success_distance if success_distance is None else success_distance
         states = scene.target_views(object_id)
@@ -91,10 +96,30 @@ class SceneOracle:
         goal[states[near]] = True
         return goal
 
+    def image_goal_set(self, target_view: int, success_distance: float | None = None) -> np.ndarray:
+        """States within ``success_distance`` of the target view's location and within the heading tolerance of its heading.
+
+        The tolerance is ``meta["goal_heading_tolerance"]`` degrees (AVD: 60, the authors' check), 0 when a
+        reader records none, so on a 90-degree grid only the target view's own heading counts.
+        """
+        scene = self.scene
+        d = scene.success_distance if success_distance is None else success_distance
+        tolerance = float(scene.meta.get("goal_heading_tolerance", 0.0))
+        pos = np.asarray(scene.positions, dtype=np.float64)
+        loc = np.asarray(scene.location)
+        heading = np.asarray(scene.heading, dtype=np.float64)
+        near = np.linalg.norm(pos[loc] - pos[loc[target_view]], axis=1) <= d + 1e-6
+        turn = np.abs((heading - heading[target_view] + 180.0) % 360.0 - 180.0)
+        # headings are measured (AVD's reconstruction): the authors accept angle < tolerance + 1 degree
+        goal = near & (turn < tolerance + 1.0)
+        goal[target_view] = True
+        return goal
+
     def field(self, object_id: int, target_view: int, success_distance: float | None = None) -> GoalField:
         """The cached goal field of the task (object, target view)."""
-        # the goal set depends on the target view only through its location
-        key = (int(object_id), int(self.scene.location[target_view]), success_distance)
+        # an object goal set depends on the target view only through its location; an image goal's on the view itself
+        where = int(target_view) if object_id == IMAGE_GOAL else int(self.scene.location[target_view])
+        key = (int(object_id), where, success_distance)
         f = self._fields.get(key)
         if f is not None:
             self._fields.move_to_end(key)

@@ -5,28 +5,48 @@ A scan folder holds ``annotations.json`` (per image: the six moves and the bound
 Each location has 12 images 30 degrees apart, so the four views of a state are 0, 3, 6 and 9
 ``rotate_cw`` steps away (``view_stride=3``). Locations are the rotation cycles of the graph.
 
-The authors' AVD task lists (``{"scene", "start_image", "goal_image"}``) give a goal *image*; a task
-here needs a goal object, so :func:`convert_avd_tasks` takes the most prominent instance of the
-goal image (lowest difficulty, then largest box) and the goal image as its target view.
+The authors' AVD task lists (``{"scene", "start_image", "goal_image"}``) give a goal *image*, and the
+authors evaluate reaching its place: a stop within 1.0 m of the goal image's location and within
+60 degrees of its heading (:func:`avd_task`, ``IMAGE_GOAL``). Object goals (the goal image's most
+prominent instance) remain for training on goal classes (:func:`convert_avd_tasks` with ``goal="object"``).
+
+Every damaged input is a :class:`AVDFormatError` (a ``ValueError``) naming the file and the entry.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
+import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_infonav.scenes.scene_graph import SceneGraph, SceneObject
+from sb3_infonav.scenes.scene_graph import IMAGE_GOAL, SceneGraph, SceneObject, replace_directory
 
 #: annotations.json key of each transition, in the paper's action order (0..5)
 AVD_MOVES = ("forward", "backward", "left", "right", "rotate_ccw", "rotate_cw")
 #: the four views are 0, 90, 180 and 270 degrees clockwise: 3 rotate_cw steps of 30 degrees apart
 AVD_VIEW_STRIDE = 3
 AVD_SUCCESS_DISTANCE = 1.0
+#: an image goal is reached facing within this many degrees of the goal image's heading (the authors' evaluation)
+AVD_GOAL_HEADING_TOLERANCE = 60.0
+#: depth PNGs are 16-bit millimetres; stored as uint8 in steps of this many millimetres (255 -> 10.2 m)
+AVD_DEPTH_STEP_MM = 40.0
+
+
+class AVDFormatError(ValueError):
+    """An AVD file is missing, damaged or inconsistent; the message names the file and the entry."""
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise AVDFormatError(f"{path}: not valid JSON ({e}); the file may be truncated, copy it again") from None
 
 
 def read_instance_names(path: str | os.PathLike[str]) -> dict[int, str]:
@@ -37,7 +57,7 @@ def read_instance_names(path: str | os.PathLike[str]) -> dict[int, str]:
             continue
         parts = line.split()
         if len(parts) != 2 or not parts[1].isdigit():
-            raise ValueError(f"{path}:{i}: expected 'name id', got {line!r}")
+            raise AVDFormatError(f"{path}:{i}: expected 'name id', got {line!r}")
         out[int(parts[1])] = parts[0]
     return out
 
@@ -46,15 +66,24 @@ def read_positions(mat_path: str | os.PathLike[str]) -> tuple[dict[str, np.ndarr
     """Camera position (x, z) in metres and viewing direction (x, z) of every image in ``image_structs.mat``."""
     from scipy.io import loadmat
 
-    mat = loadmat(str(mat_path))
+    try:
+        mat = loadmat(str(mat_path))
+    except Exception as e:  # scipy raises ValueError, TypeError or OSError on a truncated file
+        raise AVDFormatError(f"{mat_path}: not a readable MATLAB file ({type(e).__name__}: {e}); truncated?") from None
     if "image_structs" not in mat or "scale" not in mat:
-        raise ValueError(f"{mat_path}: expected keys image_structs and scale, got {sorted(k for k in mat if k[0] != '_')}")
+        raise AVDFormatError(f"{mat_path}: expected keys image_structs and scale, got {sorted(k for k in mat if k[0] != '_')}")
     scale = float(np.asarray(mat["scale"]).ravel()[0])
     pos, direction = {}, {}
-    for s in mat["image_structs"].ravel():
+    structs = mat["image_structs"]
+    for field in ("image_name", "world_pos", "direction"):
+        if structs.dtype.names is None or field not in structs.dtype.names:
+            raise AVDFormatError(f"{mat_path}: image_structs has no field {field!r} ({structs.dtype.names})")
+    for i, s in enumerate(structs.ravel()):
         name = str(np.asarray(s["image_name"]).ravel()[0])
         wp = np.asarray(s["world_pos"], dtype=np.float64).ravel()
         d = np.asarray(s["direction"], dtype=np.float64).ravel()
+        if wp.size != 3 or d.size != 3:
+            raise AVDFormatError(f"{mat_path}: image_structs[{i}] ({name}): world_pos and direction must be 3x1")
         # the floor plane is x-z; world_pos is in reconstruction units, scale converts to millimetres
         pos[name] = wp[[0, 2]] * scale / 1000.0
         direction[name] = d[[0, 2]]
@@ -64,14 +93,19 @@ def read_positions(mat_path: str | os.PathLike[str]) -> tuple[dict[str, np.ndarr
 def _load_image(path: Path, resolution: int, depth: bool = False) -> np.ndarray:
     import cv2
 
+    if not path.is_file():
+        raise AVDFormatError(f"{path} is missing: annotations.json names {path.name}, download the scan's images again")
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED if depth else cv2.IMREAD_COLOR)
     if img is None:
-        raise FileNotFoundError(f"cannot read image {path}")
-    # the whole field of view is kept: a 16:9 frame is squeezed to a square, as the authors resize
-    img = cv2.resize(img, (resolution, resolution), interpolation=cv2.INTER_AREA)
+        raise AVDFormatError(f"{path}: not a readable image (truncated or not a {'PNG' if depth else 'JPEG'})")
+    if depth and (img.ndim != 2 or img.dtype != np.uint16):
+        raise AVDFormatError(f"{path}: expected a 16-bit single-channel depth PNG (millimetres), got {img.dtype} {img.shape}")
+    # the whole field of view is kept: a 16:9 frame is squeezed to a square, as the authors resize;
+    # depth is resized by nearest neighbour so that "no reading" (0) never blends into a depth
+    img = cv2.resize(img, (resolution, resolution), interpolation=cv2.INTER_NEAREST if depth else cv2.INTER_AREA)
     if depth:
         # millimetres -> uint8 in 4 cm steps up to 10.2 m; 0 stays "no reading"
-        return np.clip(img.astype(np.float32) / 40.0, 0, 255).astype(np.uint8)[..., None]
+        return np.clip(np.rint(img.astype(np.float32) / AVD_DEPTH_STEP_MM), 0, 255).astype(np.uint8)[..., None]
     return img[..., ::-1]  # BGR -> RGB
 
 
@@ -89,7 +123,8 @@ def read_avd_scan(
     :param scan_dir: e.g. ``ActiveVisionDataset/Home_011_1``
     :param instance_names: instance id -> name (``instance_id_map.txt``)
     :param resolution: image side of the stored views
-    :param depth: also read ``high_res_depth/`` (default: when the folder exists)
+    :param depth: also read ``high_res_depth/`` (16-bit millimetre PNGs) as the ``depth`` modality
+        (default: when the folder exists); the target of a depth env is a depth view too
     :param max_difficulty: boxes of difficulty above this (1 largest .. 5 smallest) do not count as visible
     :param split: split recorded in the scene's meta
     """
@@ -97,17 +132,27 @@ def read_avd_scan(
     ann_path = scan / "annotations.json"
     if not ann_path.is_file():
         raise FileNotFoundError(f"{scan} is not an AVD scan folder: no annotations.json")
-    ann: dict[str, Any] = json.loads(ann_path.read_text())
+    ann = _read_json(ann_path)
+    if not isinstance(ann, dict) or not ann:
+        raise AVDFormatError(f"{ann_path}: expected a non-empty object {{image_name: {{moves, bounding_boxes}}}}")
     names = sorted(ann)
     index = {n: i for i, n in enumerate(names)}
     transitions = np.full((len(names), 6), -1, dtype=np.int32)
     for i, n in enumerate(names):
+        entry = ann[n]
+        if not isinstance(entry, dict):
+            raise AVDFormatError(f"{ann_path}: entry {n!r} must be an object with the six moves, got {type(entry).__name__}")
         for a, key in enumerate(AVD_MOVES):
-            target = ann[n].get(key, "")
+            target = entry.get(key, "")
             if target:
                 if target not in index:
-                    raise ValueError(f"{ann_path}: {n} -> {key} names {target!r}, which has no annotation")
+                    raise AVDFormatError(f"{ann_path}: entry {n!r}: {key} names {target!r}, which is not an annotated image")
                 transitions[i, a] = index[target]
+        for b in entry.get("bounding_boxes", []):
+            if not isinstance(b, list) or len(b) != 6:
+                raise AVDFormatError(
+                    f"{ann_path}: entry {n!r}: a bounding box is [xmin, ymin, xmax, ymax, instance_id, difficulty], got {b!r}"
+                )
     # a location is a rotation cycle
     location = np.full(len(names), -1, dtype=np.int32)
     n_loc = 0
@@ -119,7 +164,7 @@ def read_avd_scan(
             location[j] = n_loc
             j = transitions[j, 5]
             if j < 0:
-                raise ValueError(f"{ann_path}: the rotate_cw chain from {names[i]} is broken")
+                raise AVDFormatError(f"{ann_path}: entry {names[i]!r}: the rotate_cw chain is broken (an empty rotate_cw)")
         n_loc += 1
     mat = scan / "image_structs.mat"
     if not mat.is_file():
@@ -127,7 +172,7 @@ def read_avd_scan(
     pos, direction = read_positions(mat)
     missing = [n for n in names if n not in pos]
     if missing:
-        raise ValueError(f"{mat}: {len(missing)} annotated images have no entry, e.g. {missing[:3]}")
+        raise AVDFormatError(f"{mat}: {len(missing)} annotated images have no entry, e.g. {missing[:3]}")
     positions = np.zeros((n_loc, 2), dtype=np.float64)
     np.add.at(positions, location, np.stack([pos[n] for n in names]))
     positions /= np.bincount(location, minlength=n_loc)[:, None]
@@ -138,6 +183,8 @@ def read_avd_scan(
     if not rgb_dir.is_dir():
         raise FileNotFoundError(f"{scan}: jpg_rgb/ is missing (download the AVD images of this scan)")
     use_depth = depth_dir.is_dir() if depth is None else depth
+    if use_depth and not depth_dir.is_dir():
+        raise FileNotFoundError(f"{scan}: high_res_depth/ is missing (download the AVD depth images or convert without)")
     from tqdm.auto import tqdm
 
     rgb = np.empty((len(names), resolution, resolution, 3), dtype=np.uint8)
@@ -171,6 +218,7 @@ def read_avd_scan(
             "category": "home",
             "split": split,
             "success_distance": AVD_SUCCESS_DISTANCE,
+            "goal_heading_tolerance": AVD_GOAL_HEADING_TOLERANCE,
             "image_names": names,
             "prominent_object": prominent,
             "max_difficulty": max_difficulty,
@@ -184,17 +232,25 @@ def convert_avd(
     scans: Sequence[str] | None = None,
     resolution: int = 64,
     max_difficulty: int = 5,
+    depth: bool | None = None,
     progress: bool = True,
 ) -> list[Path]:
     """Convert AVD scan folders into scene caches under ``out_dir`` (one directory per scan).
 
+    Every scan is read and written to a staging folder beside ``out_dir`` first; only when all
+    succeeded are the scenes moved into ``out_dir``, each by one rename. A bad input therefore
+    leaves ``out_dir`` as it was, and a conversion killed midway leaves each scene old or new.
+
     :param avd_root: the folder holding ``Home_*`` scans and ``instance_id_map.txt``
     :param scans: scan names (default: every folder with an ``annotations.json``)
+    :param depth: read ``high_res_depth/`` (default: where the folder exists)
     """
     from sb3_infonav._data import env_definition
     from sb3_infonav.envs.registration import split_of
 
     root = Path(avd_root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"AVD root {root} does not exist")
     id_map = root / "instance_id_map.txt"
     if not id_map.is_file():
         raise FileNotFoundError(f"{root}: instance_id_map.txt is missing (is this the AVD root folder?)")
@@ -202,49 +258,101 @@ def convert_avd(
     chosen = list(scans) if scans else sorted(p.name for p in root.iterdir() if (p / "annotations.json").is_file())
     if not chosen:
         raise FileNotFoundError(f"{root} holds no AVD scan (no */annotations.json)")
-    definition = env_definition("avd")
-    written = []
     for scan in chosen:
-        graph = read_avd_scan(
-            root / scan, names, resolution, max_difficulty=max_difficulty, split=split_of(definition, scan), progress=progress
-        )
-        written.append(graph.save(Path(out_dir) / scan, source=f"AVD {root / scan}"))
+        if not (root / scan).is_dir():
+            raise FileNotFoundError(f"{root}: no scan folder {scan}")
+    definition = env_definition("avd")
+    out = Path(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
+    try:
+        for scan in chosen:
+            graph = read_avd_scan(
+                root / scan,
+                names,
+                resolution,
+                depth=depth,
+                max_difficulty=max_difficulty,
+                split=split_of(definition, scan),
+                progress=progress,
+            )
+            graph.save(staging / scan, source=f"AVD {root / scan}")
+        out.mkdir(exist_ok=True)
+        written = []
+        for scan in chosen:
+            replace_directory(staging / scan, out / scan)
+            written.append(out / scan)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return written
 
 
-def convert_avd_tasks(tasks: Iterable[dict[str, Any]], scenes: dict[str, SceneGraph]) -> tuple[list[dict[str, Any]], int]:
+def _image_index(scene: SceneGraph) -> dict[str, int]:
+    index = scene.__dict__.get("_image_index")
+    if index is None:
+        names = scene.meta.get("image_names")
+        if names is None:
+            raise ValueError(f"scene {scene.name!r} is not an AVD scan (its meta has no image_names)")
+        index = scene.__dict__["_image_index"] = {n: i for i, n in enumerate(names)}
+    return index
+
+
+def avd_task(entry: dict[str, Any], scene: SceneGraph) -> dict[str, Any]:
+    """One task of the authors' AVD lists as an image-goal task (NavTask fields).
+
+    The goal is the goal image's place (``IMAGE_GOAL``): success, as in the authors' evaluation, is a
+    stop within the scene's success distance (1.0 m) of the goal image's location and within
+    ``AVD_GOAL_HEADING_TOLERANCE`` degrees of its heading; the goal image is the target view.
+
+    :param entry: ``{"scene", "start_image", "goal_image"}``
+    :param scene: the converted scan the entry names
+    """
+    index = _image_index(scene)
+    states = {}
+    for key in ("start_image", "goal_image"):
+        if key not in entry:
+            raise ValueError(f"task {dict(entry)} has no {key!r} (expected scene, start_image, goal_image)")
+        if entry[key] not in index:
+            raise ValueError(f"task {dict(entry)}: {key} {entry[key]!r} is not an image of {scene.name}")
+        states[key] = index[entry[key]]
+    return {
+        "scene": scene.name,
+        "start": states["start_image"],
+        "goal_object": IMAGE_GOAL,
+        "goal_class": "",
+        "target_view": states["goal_image"],
+    }
+
+
+def convert_avd_tasks(
+    tasks: Iterable[dict[str, Any]], scenes: dict[str, SceneGraph], goal: str = "image"
+) -> tuple[list[dict[str, Any]], int]:
     """The authors' AVD tasks (start image, goal image) as NavTask dicts.
 
-    The goal object is the most prominent instance of the goal image; tasks whose goal image shows
-    no instance, or whose goal set cannot be reached from the start, are dropped.
-
+    :param goal: ``"image"`` (the authors' evaluation, Table II): reach the goal image's place; no task is
+        dropped. ``"object"``: the goal is the most prominent instance of the goal image, for training and
+        evaluating on goal classes; tasks whose goal image shows no instance, or whose goal set cannot be
+        reached from the start, are dropped.
     :return: the converted tasks and the number dropped
     """
     from sb3_infonav.envs.oracle import SceneOracle
 
+    if goal not in ("image", "object"):
+        raise ValueError(f"goal must be 'image' or 'object', got {goal!r}")
     oracles = {name: SceneOracle(s) for name, s in scenes.items()}
-    indices = {name: {n: i for i, n in enumerate(s.meta["image_names"])} for name, s in scenes.items()}
     out, dropped = [], 0
     for t in tasks:
         scene = scenes.get(t["scene"])
         if scene is None:
             raise ValueError(f"task names scene {t['scene']!r}, which is not converted ({sorted(scenes)})")
-        index = indices[scene.name]
-        for key in ("start_image", "goal_image"):
-            if t[key] not in index:
-                raise ValueError(f"task {t}: {key} {t[key]!r} is not an image of {scene.name}")
-        start, goal = index[t["start_image"]], index[t["goal_image"]]
-        obj = int(scene.meta["prominent_object"][goal])
-        if obj == 0 or oracles[scene.name].field(obj, goal).action_distance[start] < 0:
+        task = avd_task(t, scene)
+        if goal == "image":
+            out.append(task)
+            continue
+        start, target = task["start"], task["target_view"]
+        obj = int(scene.meta["prominent_object"][target])
+        if obj == 0 or oracles[scene.name].field(obj, target).action_distance[start] < 0:
             dropped += 1
             continue
-        out.append(
-            {
-                "scene": scene.name,
-                "start": start,
-                "goal_object": obj,
-                "goal_class": scene.object(obj).name,
-                "target_view": goal,
-            }
-        )
+        out.append(task | {"goal_object": obj, "goal_class": scene.object(obj).name})
     return out, dropped

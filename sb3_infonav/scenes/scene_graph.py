@@ -34,6 +34,11 @@ NUM_TRANSITIONS = 6  # every action but stop moves along an edge of the graph
 
 MODALITIES = ("rgb", "depth", "semantic")
 
+#: ``goal_object`` of an image-goal task: the goal is the target view's place, not an object (0 is background).
+#: The authors evaluate AVD this way: a stop within the success distance of the goal image's location and
+#: within ``meta["goal_heading_tolerance"]`` degrees of its heading succeeds.
+IMAGE_GOAL = 0
+
 _REQUIRED_ARRAYS = ("transitions", "location", "heading", "positions", "views", "visible_ptr", "visible_ids")
 
 
