@@ -25,10 +25,15 @@ def make_test_env(resolution: int = 64, targets: str = "all", **kwargs: Any) -> 
 
 
 def split_of(definition: dict[str, Any], scene: str) -> str | None:
-    """A scene's split by the dataset definition: listed names, or AI2-THOR FloorPlan number ranges."""
+    """A scene's split by the dataset definition: listed names, or number ranges of the scene number.
+
+    The number is the first group of ``definition["scene_number"]`` (default: trailing digits), modulo 100:
+    AI2-THOR's ``FloorPlan226`` is living room 26. A name that does not match has no split.
+    """
+    pattern = definition.get("scene_number", r"(\d+)$")
     for split, members in definition.get("splits", {}).items():
         if isinstance(members, list) and len(members) == 2 and all(isinstance(m, int) for m in members):
-            m = re.search(r"(\d+)$", scene)
+            m = re.search(pattern, scene)
             if m and members[0] <= int(m.group(1)) % 100 <= members[1]:
                 return split
         elif scene in members:

@@ -17,15 +17,13 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_infonav.scenes.scene_graph import IMAGE_GOAL, SceneGraph, SceneObject, replace_directory
+from sb3_infonav.scenes.scene_graph import IMAGE_GOAL, SceneGraph, SceneObject, save_scenes
 
 #: annotations.json key of each transition, in the paper's action order (0..5)
 AVD_MOVES = ("forward", "backward", "left", "right", "rotate_ccw", "rotate_cw")
@@ -237,9 +235,8 @@ def convert_avd(
 ) -> list[Path]:
     """Convert AVD scan folders into scene caches under ``out_dir`` (one directory per scan).
 
-    Every scan is read and written to a staging folder beside ``out_dir`` first; only when all
-    succeeded are the scenes moved into ``out_dir``, each by one rename. A bad input therefore
-    leaves ``out_dir`` as it was, and a conversion killed midway leaves each scene old or new.
+    A bad input leaves ``out_dir`` as it was; a conversion killed midway leaves each scene old or new
+    (:func:`~sb3_infonav.scenes.scene_graph.save_scenes`).
 
     :param avd_root: the folder holding ``Home_*`` scans and ``instance_id_map.txt``
     :param scans: scan names (default: every folder with an ``annotations.json``)
@@ -262,29 +259,14 @@ def convert_avd(
         if not (root / scan).is_dir():
             raise FileNotFoundError(f"{root}: no scan folder {scan}")
     definition = env_definition("avd")
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
-    try:
-        for scan in chosen:
-            graph = read_avd_scan(
-                root / scan,
-                names,
-                resolution,
-                depth=depth,
-                max_difficulty=max_difficulty,
-                split=split_of(definition, scan),
-                progress=progress,
-            )
-            graph.save(staging / scan, source=f"AVD {root / scan}")
-        out.mkdir(exist_ok=True)
-        written = []
-        for scan in chosen:
-            replace_directory(staging / scan, out / scan)
-            written.append(out / scan)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    return written
+
+    def build(scan: str):
+        split = split_of(definition, scan)
+        return lambda: read_avd_scan(
+            root / scan, names, resolution, depth=depth, max_difficulty=max_difficulty, split=split, progress=progress
+        )
+
+    return save_scenes(out_dir, ((scan, build(scan), f"AVD {root / scan}") for scan in chosen))
 
 
 def _image_index(scene: SceneGraph) -> dict[str, int]:

@@ -17,6 +17,7 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -301,6 +302,32 @@ class SceneGraph:
             raise SceneCacheError(f"{path}: {e}; {hint}") from None
         scene.meta.setdefault("source", meta.get("source", ""))
         return scene
+
+
+def save_scenes(out_dir: str | os.PathLike[str], builds: Iterable[tuple[str, Callable[[], SceneGraph], str]]) -> list[Path]:
+    """Build and save several scenes so that ``out_dir`` only ever holds complete old or new ones.
+
+    Every scene is built and written to a staging folder beside ``out_dir`` first; only when all
+    succeeded are they moved into ``out_dir``, each by one rename. A bad input (an exception in a
+    build) leaves ``out_dir`` as it was, and a conversion killed midway leaves each scene old or new.
+
+    :param builds: (scene directory name, a function that reads the scene, source recorded in meta.json)
+    :return: the scene directories written
+    """
+    out = Path(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.staging-", dir=out.parent))
+    try:
+        names = []
+        for name, build, source in builds:
+            build().save(staging / name, source=source)
+            names.append(name)
+        out.mkdir(exist_ok=True)
+        for name in names:
+            replace_directory(staging / name, out / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return [out / n for n in names]
 
 
 def replace_directory(complete: Path, dest: Path) -> None:
