@@ -58,6 +58,9 @@ def load_scenes(dataset: str, data_dir: str | os.PathLike[str] | None = None) ->
         scene = SceneGraph.load(d)
         if scene.meta.get("split") is None:
             scene.meta["split"] = split_of(definition, scene.name)
+        if "goal_heading_tolerance" in definition:
+            # caches converted before image goals existed lack it; the dataset definition states it
+            scene.meta.setdefault("goal_heading_tolerance", definition["goal_heading_tolerance"])
         scenes.append(scene)
     return scenes
 
