@@ -46,7 +46,7 @@ def stand_in_dataset(data: Path, dest: Path, scans: list[str]) -> Path:
 
 def to_goal_image_ratio(env, task) -> float:
     """Geodesic / Euclidean distance from the start's location to the goal image's own location."""
-    from sb3_infonav.envs.oracle import SceneOracle
+    from sb3_infonav.scenes.oracle import SceneOracle
 
     scene = env.scene_graph(task.scene)
     loc = np.asarray(scene.location)

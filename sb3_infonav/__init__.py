@@ -2,9 +2,10 @@
 
 from pathlib import Path
 
-from sb3_infonav.envs import GraphNavEnv, NavTask, register_envs
+from sb3_infonav.envs import GraphNavEnv, register_envs
 from sb3_infonav.infonav_a2c import InfoNavA2C
 from sb3_infonav.policies import InfoNavPolicy, TDA3CPolicy
+from sb3_infonav.scenes.tasks import NavTask
 
 __version__ = (Path(__file__).parent / "version.txt").read_text().strip()
 

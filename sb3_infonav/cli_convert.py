@@ -65,8 +65,8 @@ def convert(args: argparse.Namespace) -> int:
 
 def _convert_tasks(args: argparse.Namespace, out: Path, path: Path, raw: list) -> None:
     """One of the authors' task lists as NavTask dicts under ``out/tasks/``, for the converted scenes."""
-    from sb3_infonav.envs.graph_nav_env import load_tasks, save_tasks
     from sb3_infonav.envs.registration import load_scenes
+    from sb3_infonav.scenes.tasks import load_tasks, save_tasks
 
     scenes = {s.name: s for s in load_scenes(args.dataset, out)}
     key = "scene" if args.dataset == "avd" else "world"

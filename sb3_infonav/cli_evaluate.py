@@ -158,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``sb3-infonav evaluate`` with parsed arguments (see :func:`add_parser`)."""
     from sb3_infonav import evaluation as ev
     from sb3_infonav import viz
-    from sb3_infonav.envs.graph_nav_env import save_tasks
+    from sb3_infonav.scenes.tasks import save_tasks
 
     policy_name = args.policy or ("model" if args.model else None)
     if policy_name is None:

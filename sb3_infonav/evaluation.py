@@ -29,9 +29,10 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from sb3_infonav.envs.graph_nav_env import GraphNavEnv, NavTask, task_from_entry
-from sb3_infonav.envs.oracle import SceneOracle
+from sb3_infonav.envs.graph_nav_env import GraphNavEnv
+from sb3_infonav.scenes.oracle import SceneOracle
 from sb3_infonav.scenes.scene_graph import ACTIONS, IMAGE_GOAL, STOP, SceneGraph
+from sb3_infonav.scenes.tasks import NavTask, task_from_entry
 
 #: Shortest paths of at least this many actions (stop included) form the "L >= 5" columns of Table I.
 MIN_LONG_PATH = 5

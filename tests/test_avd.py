@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from sb3_infonav.envs import GraphNavEnv, SceneOracle
-from sb3_infonav.scenes import SceneGraph
+from sb3_infonav.envs import GraphNavEnv
+from sb3_infonav.scenes import SceneGraph, SceneOracle
 from sb3_infonav.scenes.avd import convert_avd, convert_avd_tasks, read_avd_scan, read_instance_names
 from sb3_infonav.scenes.scene_graph import FORWARD, IMAGE_GOAL, ROTATE_CW
 

@@ -14,7 +14,6 @@ import pytest
 import sb3_infonav  # noqa: F401  (registers the env ids)
 from sb3_infonav import viz
 from sb3_infonav.cli import main
-from sb3_infonav.envs.graph_nav_env import save_tasks
 from sb3_infonav.evaluation import (
     SPL,
     EpisodeRecorder,
@@ -35,6 +34,7 @@ from sb3_infonav.evaluation import (
     summarize,
 )
 from sb3_infonav.scenes.scene_graph import FORWARD, ROTATE_CW, STOP
+from sb3_infonav.scenes.tasks import save_tasks
 
 ENV = "InfoNav/TestHouse-v0"
 RES = 36  # the smallest side SB3's NatureCNN accepts: keeps the test model fast

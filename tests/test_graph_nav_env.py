@@ -5,10 +5,11 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sb3_infonav  # noqa: F401  (registers the env ids)
-from sb3_infonav.envs import GraphNavEnv, NavTask, load_tasks, make_test_env, save_tasks
+from sb3_infonav.envs import GraphNavEnv, make_test_env
 from sb3_infonav.envs.graph_nav_env import NO_ACTION
 from sb3_infonav.scenes import make_test_scene
 from sb3_infonav.scenes.scene_graph import FORWARD, ROTATE_CW, STOP
+from sb3_infonav.scenes.tasks import NavTask, load_tasks, save_tasks
 
 GOALS = {"kitchen": {"known": ["Fridge", "Television"], "novel": []}}
 

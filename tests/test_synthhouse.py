@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 import sb3_infonav  # noqa: F401  (registers the env ids)
+from sb3_infonav._data import split_of
 from sb3_infonav.cli import main as cli_main
 from sb3_infonav.envs.graph_nav_env import GraphNavEnv
-from sb3_infonav.envs.oracle import SceneOracle
-from sb3_infonav.envs.registration import split_of
+from sb3_infonav.scenes.oracle import SceneOracle
 from sb3_infonav.scenes.scene_graph import ROTATE_CW, SceneGraph
 from sb3_infonav.scenes.synthhouse.catalogue import CATALOGUE, CLASSES, ROOM_PLANS, semantic_ids
 from sb3_infonav.scenes.synthhouse.dataset import (

@@ -8,9 +8,8 @@ import pytest
 
 h5py = pytest.importorskip("h5py", reason="the thor extra (h5py) is not installed")
 
-from sb3_infonav._data import env_definition  # noqa: E402
+from sb3_infonav._data import env_definition, split_of  # noqa: E402
 from sb3_infonav.envs import GraphNavEnv  # noqa: E402
-from sb3_infonav.envs.registration import split_of  # noqa: E402
 from sb3_infonav.scenes import SceneGraph  # noqa: E402
 from sb3_infonav.scenes.scene_graph import BACK, FORWARD, LEFT, RIGHT, ROTATE_CCW, ROTATE_CW  # noqa: E402
 from sb3_infonav.scenes.thor import read_savn_scene, read_zhu_scene, scene_category  # noqa: E402

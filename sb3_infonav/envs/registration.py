@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import os
-import re
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 
-from sb3_infonav._data import data_root, env_definition
+from sb3_infonav._data import data_root, env_definition, split_of
 from sb3_infonav.envs.graph_nav_env import GraphNavEnv
 from sb3_infonav.scenes.scene_graph import SceneGraph
 from sb3_infonav.scenes.testing import make_test_scene
@@ -22,23 +21,6 @@ def make_test_env(resolution: int = 64, targets: str = "all", **kwargs: Any) -> 
     kwargs.setdefault("goal_classes", TEST_GOAL_CLASSES)
     kwargs.pop("split", None)  # one scene serves every split
     return GraphNavEnv([make_test_scene(resolution)], targets=targets, **kwargs)
-
-
-def split_of(definition: dict[str, Any], scene: str) -> str | None:
-    """A scene's split by the dataset definition: listed names, or number ranges of the scene number.
-
-    The number is the first group of ``definition["scene_number"]`` (default: trailing digits), modulo 100:
-    AI2-THOR's ``FloorPlan226`` is living room 26. A name that does not match has no split.
-    """
-    pattern = definition.get("scene_number", r"(\d+)$")
-    for split, members in definition.get("splits", {}).items():
-        if isinstance(members, list) and len(members) == 2 and all(isinstance(m, int) for m in members):
-            m = re.search(pattern, scene)
-            if m and members[0] <= int(m.group(1)) % 100 <= members[1]:
-                return split
-        elif scene in members:
-            return split
-    return None
 
 
 def load_scenes(dataset: str, data_dir: str | os.PathLike[str] | None = None) -> list[SceneGraph]:

@@ -242,8 +242,7 @@ def convert_avd(
     :param scans: scan names (default: every folder with an ``annotations.json``)
     :param depth: read ``high_res_depth/`` (default: where the folder exists)
     """
-    from sb3_infonav._data import env_definition
-    from sb3_infonav.envs.registration import split_of
+    from sb3_infonav._data import env_definition, split_of
 
     root = Path(avd_root)
     if not root.is_dir():
@@ -317,7 +316,7 @@ def convert_avd_tasks(
         reached from the start, are dropped.
     :return: the converted tasks and the number dropped
     """
-    from sb3_infonav.envs.oracle import SceneOracle
+    from sb3_infonav.scenes.oracle import SceneOracle
 
     if goal not in ("image", "object"):
         raise ValueError(f"goal must be 'image' or 'object', got {goal!r}")

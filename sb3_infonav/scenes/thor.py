@@ -449,8 +449,7 @@ def convert_thor(
     :param scenes: scene names (default: all found)
     :param grid_size: the SAVN grid step (Zhu's is read from its dump)
     """
-    from sb3_infonav._data import env_definition
-    from sb3_infonav.envs.registration import split_of
+    from sb3_infonav._data import env_definition, split_of
 
     found = find_thor_scenes(root)
     if scenes:

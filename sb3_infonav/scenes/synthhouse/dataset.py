@@ -33,10 +33,10 @@ from typing import Any
 import numpy as np
 
 from sb3_infonav._data import PACKAGE_DATA, data_root, env_definition
-from sb3_infonav.envs.graph_nav_env import NavTask, load_tasks, save_tasks
-from sb3_infonav.envs.oracle import SceneOracle
+from sb3_infonav.scenes.oracle import SceneOracle
 from sb3_infonav.scenes.scene_graph import SceneGraph, replace_directory
 from sb3_infonav.scenes.synthhouse.generator import GENERATOR_VERSION, SynthHouseConfig, make_house_scene
+from sb3_infonav.scenes.tasks import NavTask, load_tasks, save_tasks
 
 DATASET = "synthhouse"
 MANIFEST = "manifest.json"
