@@ -402,7 +402,7 @@ class EvaluationResult:
         return per_distance(self.episodes, self.bin_width)
 
     def to_dict(self, with_episodes: bool = True) -> dict[str, Any]:
-        """The JSON form (see ``sb3-infonav evaluate --help`` and the module docstring of ``cli_evaluate``)."""
+        """The JSON form (see ``sb3-infonav evaluate --help`` and the module docstring of ``cli.evaluate``)."""
         d: dict[str, Any] = {
             "label": self.label,
             "config": self.config,

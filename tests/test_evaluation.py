@@ -154,7 +154,7 @@ def test_per_category_and_distance_bins():
 
 
 def test_table_has_a_row_per_category_and_records_round_trip(capsys):
-    from sb3_infonav.cli_evaluate import print_table
+    from sb3_infonav.cli.evaluate import print_table
     from sb3_infonav.evaluation import EvaluationResult
 
     eps = [episode(0, category="kitchen"), episode(1, success=False, category="bedroom", shortest=7, path=100)]

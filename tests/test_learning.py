@@ -20,7 +20,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_infonav  # noqa: F401
 from sb3_infonav import InfoNavA2C
-from sb3_infonav.cli_train import ZOO_KEYS, load_section, parse_policy_kwargs, resolve_config_path
+from sb3_infonav.cli.train import ZOO_KEYS, load_section, parse_policy_kwargs, resolve_config_path
 from sb3_infonav.diagnostics import collect_labelled_samples, fit_labelled_samples
 
 

@@ -12,7 +12,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from sb3_infonav._data import zoo_configs_dir
 from sb3_infonav.callbacks import SceneCurriculum
 from sb3_infonav.cli import main
-from sb3_infonav.cli_train import parse_policy_kwargs, resolve_config_path
+from sb3_infonav.cli.train import parse_policy_kwargs, resolve_config_path
 from sb3_infonav.envs import GraphNavEnv
 from sb3_infonav.infonav_a2c import TABLE_I, InfoNavA2C
 from sb3_infonav.scenes import make_test_scene
@@ -50,7 +50,7 @@ def test_train_writes_a_run_directory(tmp_path):
 
 
 def test_ctrl_c_saves_a_model_that_resumes(tmp_path, monkeypatch):
-    import sb3_infonav.cli_train as cli_train
+    import sb3_infonav.cli.train as cli_train
 
     real = cli_train.make_callbacks
     monkeypatch.setattr(cli_train, "make_callbacks", lambda spec: [*real(spec), InterruptAt(20)])
@@ -152,7 +152,7 @@ def test_curriculum_adds_one_category_per_stage():
 def test_the_paper_configuration_is_the_papers():
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_infonav.cli_train import ZOO_KEYS, load_section
+    from sb3_infonav.cli.train import ZOO_KEYS, load_section
 
     hp = load_section(resolve_config_path("infonav_a2c_paper.yml"), "InfoNav/THOR-v0")
     assert hp["learning_rate"] == 1e-4 and hp["use_rms_prop"] and hp["ce_target"] == "oracle_action"

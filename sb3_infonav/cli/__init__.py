@@ -13,12 +13,12 @@ import sys
 
 #: subcommand -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "train": ("sb3_infonav.cli_train", "train a navigation agent from a zoo YAML config"),
-    "evaluate": ("sb3_infonav.cli_evaluate", "evaluate a model or a reference policy: Table I, Fig. 3, maps, videos"),
-    "convert": ("sb3_infonav.cli_convert", "convert a dataset on disk (AVD) into scene caches"),
+    "train": ("sb3_infonav.cli.train", "train a navigation agent from a zoo YAML config"),
+    "evaluate": ("sb3_infonav.cli.evaluate", "evaluate a model or a reference policy: Table I, Fig. 3, maps, videos"),
+    "convert": ("sb3_infonav.cli.convert", "convert a dataset on disk (AVD, AI2-THOR) into scene caches"),
     "pretrain": ("sb3_infonav.pretrain", "pretrain the encoder f on the objects visible in each view of the training houses"),
     "zoo": ("sb3_infonav.zoo", "run rl_zoo3 train/enjoy with infonav_a2c registered"),
-    "synth": ("sb3_infonav.scenes.synthhouse.cli", "generate, list and summarise the embedded SynthHouse dataset"),
+    "synth": ("sb3_infonav.cli.synth", "generate, list and summarise the embedded SynthHouse dataset"),
     "show": ("sb3_infonav.scenes.synthhouse.show", "draw a scene: top-down map, the 4 views and a target image (PNG)"),
 }
 
