@@ -305,3 +305,19 @@ def test_evaluate_oracle_on_the_authors_list_succeeds_everywhere(avd_test_scans,
     assert main([*args, "--targets", "all", "--env-kwargs", kwargs, "--out", str(out), "--maps", "1"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["summary"]["n_episodes"] == 1000 and metrics["summary"]["sr"] == 1.0 and metrics["summary"]["spl"] == 1.0
+
+
+def test_a_bad_task_list_names_the_file_and_entry(avd_root, tmp_path):
+    from sb3_infonav.cli import main
+
+    base = ["convert", "avd", str(avd_root), "--out", str(tmp_path / "out"), "--resolution", "8", "--tasks"]
+    thor_list = DATA / "tasks" / "thor_cross_scene_testpath1.json"
+    with pytest.raises(SystemExit, match=r"thor_cross_scene_testpath1.json: entry 0 is not one of the authors' avd tasks"):
+        main([*base, str(thor_list)])
+    assert not (tmp_path / "out").exists()  # checked before any scene is written
+    tasks = authors_tasks()
+    tasks[5] = dict(tasks[5], start_image="001600000000101.jpg")
+    path = tmp_path / "mine.json"
+    path.write_text(json.dumps(tasks))
+    with pytest.raises(SystemExit, match=r"mine.json: entry 5: .*start_image '001600000000101.jpg' is not an image of Home_016_1"):
+        main([*base, str(path)])

@@ -17,6 +17,12 @@ import argparse
 import json
 from pathlib import Path
 
+#: the fields of the authors' published task lists, per dataset
+AUTHORS_FIELDS = {
+    "avd": ("scene", "start_image", "goal_image"),
+    "thor": ("world", "st_position", "st_rotation", "ed_position", "ed_rotation", "goalname"),
+}
+
 
 def _fail(msg: str) -> SystemExit:
     return SystemExit(f"sb3-infonav convert: error: {msg}")
@@ -38,6 +44,10 @@ def convert(args: argparse.Namespace) -> int:
             raise _fail(f"task list {path} is not valid JSON ({e})") from None
         if not isinstance(raw, list) or not all(isinstance(t, dict) for t in raw):
             raise _fail(f"task list {path}: expected a list of task objects, as the authors publish them")
+        fields = AUTHORS_FIELDS[args.dataset]
+        for i, t in enumerate(raw):
+            if any(k not in t for k in fields):
+                raise _fail(f"task list {path}: entry {i} is not one of the authors' {args.dataset} tasks {fields}: {t}")
         lists.append((Path(path), raw))
     try:
         if args.dataset == "avd":
@@ -66,17 +76,23 @@ def convert(args: argparse.Namespace) -> int:
 def _convert_tasks(args: argparse.Namespace, out: Path, path: Path, raw: list) -> None:
     """One of the authors' task lists as NavTask dicts under ``out/tasks/``, for the converted scenes."""
     from sb3_infonav.envs.registration import load_scenes
-    from sb3_infonav.scenes.tasks import load_tasks, save_tasks
+    from sb3_infonav.scenes.tasks import load_tasks, save_tasks, task_from_entry
 
     scenes = {s.name: s for s in load_scenes(args.dataset, out)}
-    key = "scene" if args.dataset == "avd" else "world"
-    ours = [t for t in raw if t.get(key) in scenes]
+    key = AUTHORS_FIELDS[args.dataset][0]
+    ours = []
+    for i, t in enumerate(raw):
+        if t[key] in scenes:
+            try:
+                ours.append((t, task_from_entry(t, scenes)))
+            except (ValueError, KeyError, TypeError) as e:
+                raise ValueError(f"task list {path}: entry {i}: {e}") from None
     if args.dataset == "avd":
         from sb3_infonav.scenes.avd import convert_avd_tasks
 
-        tasks, dropped = convert_avd_tasks(ours, scenes, goal=args.task_goal)
+        tasks, dropped = convert_avd_tasks([t for t, _ in ours], scenes, goal=args.task_goal)
     else:
-        tasks, dropped = [t.to_dict() for t in load_tasks(ours, scenes)], 0
+        tasks, dropped = [task.to_dict() for _, task in ours], 0
     dest = save_tasks(
         load_tasks(tasks),
         out / "tasks" / f"{path.stem}.json",
