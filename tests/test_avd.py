@@ -319,5 +319,6 @@ def test_a_bad_task_list_names_the_file_and_entry(avd_root, tmp_path):
     tasks[5] = dict(tasks[5], start_image="001600000000101.jpg")
     path = tmp_path / "mine.json"
     path.write_text(json.dumps(tasks))
-    with pytest.raises(SystemExit, match=r"mine.json: entry 5: .*start_image '001600000000101.jpg' is not an image of Home_016_1"):
+    unknown = r"mine.json: entry 5: .*start_image '001600000000101.jpg' is not an image of Home_016_1"
+    with pytest.raises(SystemExit, match=unknown):
         main([*base, str(path)])
