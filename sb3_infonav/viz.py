@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from sb3_infonav.envs.graph_nav_env import GraphNavEnv
-from sb3_infonav.evaluation import EpisodeResult, goal_locations, replay_states
+from sb3_infonav.evaluation import goal_locations, replay_states
+from sb3_infonav.metrics import EpisodeResult
 from sb3_infonav.scenes.scene_graph import ACTIONS, IMAGE_GOAL, SceneGraph
 from sb3_infonav.scenes.tasks import NavTask
 

@@ -15,24 +15,17 @@ import sb3_infonav  # noqa: F401  (registers the env ids)
 from sb3_infonav import viz
 from sb3_infonav.cli import main
 from sb3_infonav.evaluation import (
-    SPL,
-    EpisodeRecorder,
-    EpisodeResult,
     EvalPolicy,
     ModelPolicy,
     OraclePolicy,
-    PathLength,
     RandomPolicy,
-    Success,
     assign_tasks,
     evaluate,
     make_env,
-    per_category,
-    per_distance,
     replay_states,
     sample_tasks,
-    summarize,
 )
+from sb3_infonav.metrics import SPL, EpisodeRecorder, EpisodeResult, PathLength, Success, per_category, per_distance, summarize
 from sb3_infonav.scenes.scene_graph import FORWARD, ROTATE_CW, STOP
 from sb3_infonav.scenes.tasks import save_tasks
 
@@ -155,7 +148,7 @@ def test_per_category_and_distance_bins():
 
 def test_table_has_a_row_per_category_and_records_round_trip(capsys):
     from sb3_infonav.cli.evaluate import print_table
-    from sb3_infonav.evaluation import EvaluationResult
+    from sb3_infonav.metrics import EvaluationResult
 
     eps = [episode(0, category="kitchen"), episode(1, success=False, category="bedroom", shortest=7, path=100)]
     print_table([EvaluationResult("ours", {}, eps), EvaluationResult("random", {}, eps[1:])], "title")
