@@ -188,7 +188,8 @@ def test_depth_is_read_from_high_res_depth(avd_root, tmp_path):
     assert obs["view_0"].shape == (8, 8, 1)
     # a missing depth image is named
     (scan / "high_res_depth" / (names[3][:-6] + "03.png")).unlink()
-    with pytest.raises(ValueError, match=rf"high_res_depth/{names[3][:-6]}03.png is missing"):
+    missing = rf"high_res_depth/{names[3][:-6]}03.png is missing: the depth image of .* {names[3]}"
+    with pytest.raises(ValueError, match=missing):
         read_avd_scan(scan, {}, resolution=8, progress=False)
 
 

@@ -88,11 +88,12 @@ def read_positions(mat_path: str | os.PathLike[str]) -> tuple[dict[str, np.ndarr
     return pos, direction
 
 
-def _load_image(path: Path, resolution: int, depth: bool = False) -> np.ndarray:
+def _load_image(path: Path, resolution: int, entry: str, depth: bool = False) -> np.ndarray:
     import cv2
 
     if not path.is_file():
-        raise AVDFormatError(f"{path} is missing: annotations.json names {path.name}, download the scan's images again")
+        what = f"the depth image of annotations.json entry {entry}" if depth else f"annotations.json names {entry}"
+        raise AVDFormatError(f"{path} is missing: {what}; download the scan's images again")
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED if depth else cv2.IMREAD_COLOR)
     if img is None:
         raise AVDFormatError(f"{path}: not a readable image (truncated or not a {'PNG' if depth else 'JPEG'})")
@@ -188,9 +189,9 @@ def read_avd_scan(
     rgb = np.empty((len(names), resolution, resolution, 3), dtype=np.uint8)
     dep = np.empty((len(names), resolution, resolution, 1), dtype=np.uint8) if use_depth else None
     for i, n in enumerate(tqdm(names, desc=scan.name, disable=not progress, unit="img")):
-        rgb[i] = _load_image(rgb_dir / n, resolution)
+        rgb[i] = _load_image(rgb_dir / n, resolution, n)
         if dep is not None:
-            dep[i] = _load_image(depth_dir / (n[:-6] + "03.png"), resolution, depth=True)
+            dep[i] = _load_image(depth_dir / (n[:-6] + "03.png"), resolution, n, depth=True)
     visible, prominent = [], []
     for n in names:
         boxes = [b for b in ann[n].get("bounding_boxes", []) if int(b[5]) <= max_difficulty and int(b[4]) > 0]
