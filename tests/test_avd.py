@@ -323,3 +323,15 @@ def test_a_bad_task_list_names_the_file_and_entry(avd_root, tmp_path):
     unknown = r"mine.json: entry 5: .*start_image '001600000000101.jpg' is not an image of Home_016_1"
     with pytest.raises(SystemExit, match=unknown):
         main([*base, str(path)])
+
+
+@pytest.mark.slow
+def test_the_committed_task_statistics_are_current():
+    """docs/results/avd_task_stats.json (the README's P and path lengths) is what the script computes today."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import avd_task_stats
+
+    committed = json.loads((Path(__file__).resolve().parents[1] / "docs" / "results" / "avd_task_stats.json").read_text())
+    assert avd_task_stats.main(["--data", str(DATA)]) == committed
