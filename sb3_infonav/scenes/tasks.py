@@ -24,8 +24,8 @@ class NavTask:
 
     :param scene: scene name
     :param start: start state id
-    :param goal_object: goal object instance id
-    :param goal_class: goal object class
+    :param goal_object: goal object instance id; ``IMAGE_GOAL`` (0) for an image goal (the target view's place)
+    :param goal_class: goal object class ("" for an image goal)
     :param target_view: state id of the target image
     """
 
