@@ -10,70 +10,20 @@ the goal object is visible) so that the regularized objective can be trained fro
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sb3_infonav.envs.oracle import GoalField, SceneOracle
+from sb3_infonav.scenes.oracle import GoalField, SceneOracle
 from sb3_infonav.scenes.scene_graph import ACTIONS, STOP, SceneGraph
+from sb3_infonav.scenes.tasks import NavTask, load_tasks
 
 NO_ACTION = len(ACTIONS)  # prev_action at the first step of an episode
 MAX_STEPS = 100
-
-
-@dataclass(frozen=True)
-class NavTask:
-    """One navigation task: start state, goal object and the target view whose image is shown.
-
-    :param scene: scene name
-    :param start: start state id
-    :param goal_object: goal object instance id
-    :param goal_class: goal object class
-    :param target_view: state id of the target image
-    """
-
-    scene: str
-    start: int
-    goal_object: int
-    goal_class: str
-    target_view: int
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> NavTask:
-        missing = [k for k in ("scene", "start", "goal_object", "target_view") if k not in d]
-        if missing:
-            raise ValueError(f"a task needs keys scene, start, goal_object, target_view; missing {missing} in {dict(d)}")
-        return cls(
-            str(d["scene"]), int(d["start"]), int(d["goal_object"]), str(d.get("goal_class", "")), int(d["target_view"])
-        )
-
-
-def load_tasks(tasks: str | os.PathLike[str] | Sequence[Mapping[str, Any] | NavTask]) -> list[NavTask]:
-    """A task list from a JSON file (a list of task dicts, or ``{"tasks": [...]}``) or from a sequence."""
-    if isinstance(tasks, (str, os.PathLike)):
-        path = Path(tasks)
-        if not path.is_file():
-            raise FileNotFoundError(f"task list {path} does not exist")
-        data = json.loads(path.read_text())
-        tasks = data["tasks"] if isinstance(data, dict) else data
-    return [t if isinstance(t, NavTask) else NavTask.from_dict(t) for t in tasks]
-
-
-def save_tasks(tasks: Sequence[NavTask], path: str | os.PathLike[str], **meta: Any) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({**meta, "tasks": [t.to_dict() for t in tasks]}, indent=1))
-    return path
 
 
 class _SceneRuntime:
@@ -185,7 +135,7 @@ class GraphNavEnv(gym.Env):
             for name, rt in self._runtimes.items()
         }
         self.goal_class_names = sorted({c for cs in self._scene_classes.values() for c in cs})
-        self.task_list = load_tasks(tasks) if tasks is not None else None
+        self.task_list = load_tasks(tasks, {n: rt.scene for n, rt in self._runtimes.items()}) if tasks is not None else None
         if self.task_list is None:
             self._sampled_scenes = [n for n, cs in self._scene_classes.items() if cs]
             if not self._sampled_scenes:

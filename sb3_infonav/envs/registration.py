@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import os
-import re
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 
-from sb3_infonav._data import data_root, env_definition
+from sb3_infonav._data import data_root, env_definition, split_of
 from sb3_infonav.envs.graph_nav_env import GraphNavEnv
 from sb3_infonav.scenes.scene_graph import SceneGraph
 from sb3_infonav.scenes.testing import make_test_scene
@@ -22,18 +21,6 @@ def make_test_env(resolution: int = 64, targets: str = "all", **kwargs: Any) -> 
     kwargs.setdefault("goal_classes", TEST_GOAL_CLASSES)
     kwargs.pop("split", None)  # one scene serves every split
     return GraphNavEnv([make_test_scene(resolution)], targets=targets, **kwargs)
-
-
-def split_of(definition: dict[str, Any], scene: str) -> str | None:
-    """A scene's split by the dataset definition: listed names, or AI2-THOR FloorPlan number ranges."""
-    for split, members in definition.get("splits", {}).items():
-        if isinstance(members, list) and len(members) == 2 and all(isinstance(m, int) for m in members):
-            m = re.search(r"(\d+)$", scene)
-            if m and members[0] <= int(m.group(1)) % 100 <= members[1]:
-                return split
-        elif scene in members:
-            return split
-    return None
 
 
 def load_scenes(dataset: str, data_dir: str | os.PathLike[str] | None = None) -> list[SceneGraph]:
@@ -53,6 +40,9 @@ def load_scenes(dataset: str, data_dir: str | os.PathLike[str] | None = None) ->
         scene = SceneGraph.load(d)
         if scene.meta.get("split") is None:
             scene.meta["split"] = split_of(definition, scene.name)
+        if "goal_heading_tolerance" in definition:
+            # caches converted before image goals existed lack it; the dataset definition states it
+            scene.meta.setdefault("goal_heading_tolerance", definition["goal_heading_tolerance"])
         scenes.append(scene)
     return scenes
 
