@@ -18,7 +18,7 @@ import torch as th
 
 import sb3_infonav  # noqa: F401  (env ids)
 from sb3_infonav import InfoNavA2C
-from sb3_infonav.envs.graph_nav_env import STOP
+from sb3_infonav.scenes.scene_graph import STOP
 
 
 def main() -> None:
