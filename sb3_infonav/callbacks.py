@@ -11,6 +11,8 @@ Configured in a zoo YAML file like any rl-zoo callback::
 from __future__ import annotations
 
 import json
+import signal
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -174,3 +176,51 @@ class NavEvalCallback(BaseCallback):
         rollout = getattr(self.model, "n_steps", 1) * self.training_env.num_envs
         if not self.history or self.num_timesteps - self.history[-1]["timesteps"] >= rollout:
             self.evaluate_now()
+
+
+class StopOnSignal(BaseCallback):
+    """Stop ``learn()`` at the next environment step after SIGTERM or SIGINT, never inside an update.
+
+    A batch scheduler stops a job with SIGTERM, a user with Ctrl-C. Raising at once could cut an optimizer step in
+    half (some parameters and Adam moments updated, others not) and then save that model; here the update that runs
+    when the signal arrives completes, and the rollout in progress is dropped. A second signal stops at once
+    (KeyboardInterrupt). Only the main thread can take signals; elsewhere this callback does nothing.
+
+    :param signals: the signals that stop training
+    :param verbose: 1 says on stderr that training stops
+    """
+
+    def __init__(self, signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM), verbose: int = 1) -> None:
+        super().__init__(verbose)
+        self.signals = tuple(signals)
+        self.received: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.received is not None:
+            raise KeyboardInterrupt
+        self.received = signum
+        if self.verbose:
+            print(
+                f"{signal.Signals(signum).name}: training stops after the current update (again to stop at once)",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def _on_training_start(self) -> None:
+        try:
+            self._previous = {s: signal.signal(s, self._handle) for s in self.signals}
+        except ValueError:  # not the main thread
+            self._previous = {}
+
+    def _on_step(self) -> bool:
+        return self.received is None
+
+    def restore(self) -> None:
+        """Give the signals back to their previous handlers (also after learn() raised)."""
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        self._previous = {}
+
+    def _on_training_end(self) -> None:
+        self.restore()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 #: subcommand -> (module, one-line help)
@@ -20,7 +21,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "zoo": ("sb3_infonav.zoo", "run rl_zoo3 train/enjoy with infonav_a2c registered"),
     "synth": ("sb3_infonav.scenes.synthhouse.cli", "generate, list and summarise the embedded SynthHouse dataset"),
     "show": ("sb3_infonav.scenes.synthhouse.show", "draw a scene: top-down map, the 4 views and a target image (PNG)"),
+    "export": ("sb3_infonav.export", "write a model's policy as tensors and JSON, loadable without pickles"),
 }
+
+#: what a subcommand raises for bad input; the command line prints it as one line (SB3_INFONAV_TRACEBACK=1: in full)
+INPUT_ERRORS: tuple[type[BaseException], ...] = (ValueError, TypeError, KeyError, FileNotFoundError, ArithmeticError)
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -37,6 +42,11 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(e: BaseException) -> str:
+    text = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)  # a KeyError's str() adds quotes
+    return "; ".join(line.strip() for line in text.splitlines() if line.strip()) or type(e).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = next((a for a in argv if not a.startswith("-")), None)
@@ -45,7 +55,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except INPUT_ERRORS as e:
+        if os.environ.get("SB3_INFONAV_TRACEBACK"):
+            raise
+        raise SystemExit(f"sb3-infonav {args.command}: error: {_one_line(e)}") from None
+    except Exception as e:
+        import gymnasium as gym
+
+        if isinstance(e, gym.error.Error) and not os.environ.get("SB3_INFONAV_TRACEBACK"):
+            raise SystemExit(f"sb3-infonav {args.command}: error: {_one_line(e)}") from None
+        raise
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ import argparse
 import importlib
 import json
 import re
-import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -168,6 +167,34 @@ def pretrain_stage(run: dict[str, Any], out: Path, policy_kwargs: dict[str, Any]
     return save_encoder(result, out / "encoder.pt")
 
 
+def check_run(run: dict[str, Any]) -> None:
+    """Raise ValueError for an env id, an algorithm or a YAML key that training would trip over later."""
+    from sb3_infonav.evaluation import ALGOS
+    from sb3_infonav.validation import check_env_id, check_env_kwargs, check_hyperparams
+
+    check_env_id(run["env"])
+    hp = dict(run["hyperparams"])
+    source = f"{run['config_file']} [{run['env']}]"
+    if "policy_kwargs" in hp:
+        hp["policy_kwargs"] = parse_policy_kwargs(hp["policy_kwargs"])
+    others = {}
+    for name in ALGOS:
+        try:
+            others[name] = algo_class(name)
+        except ImportError:  # sb3-contrib missing: no hint for its keys
+            pass
+    check_hyperparams(hp, run["algo"], algo_class(run["algo"]), source, others, extra_keys=ZOO_KEYS)
+    for key in ("env_kwargs", "eval_env_kwargs"):
+        check_env_kwargs(run["env"], hp.get(key) or {}, f"{source} {key}")
+
+
+def save_atomic(model: Any, path: Path) -> None:
+    """Save under a temporary name and rename: a kill while saving leaves the previous file whole."""
+    tmp = path.with_name(f".{path.stem}.tmp.zip")
+    model.save(tmp)
+    tmp.replace(path)
+
+
 def build_model(run: dict[str, Any], env: Any, out: Path, progress: bool = True) -> Any:
     hp = run["hyperparams"]
     kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
@@ -217,10 +244,6 @@ def default_run_dir(env_id: str, algo: str) -> Path:
     return Path("runs") / f"{re.sub(r'[^A-Za-z0-9]+', '_', env_id).strip('_')}_{algo}_{stamp}"
 
 
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
 def train(args: argparse.Namespace) -> int:
     if args.resume:
         out = Path(args.resume)
@@ -233,6 +256,7 @@ def train(args: argparse.Namespace) -> int:
         saved = out / "final_model.zip"
         if not saved.is_file():
             raise SystemExit(f"--resume {out}: no final_model.zip to resume from")
+        check_run(run)
         env = build_env(run)
         model = algo_class(run["algo"]).load(saved, env=env, device=run["device"], tensorboard_log=str(out / "tb"))
         remaining = run["n_timesteps"] - model.num_timesteps
@@ -242,27 +266,35 @@ def train(args: argparse.Namespace) -> int:
         reset = False
     else:
         run = resolve(args)
+        check_run(run)  # before the run directory exists: a bad config leaves nothing behind
         out = Path(args.out) if args.out else default_run_dir(run["env"], run["algo"])
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.yml").write_text(yaml.safe_dump(run, sort_keys=False))
         env = build_env(run)
         model = build_model(run, env, out, progress=not args.no_progress)
         remaining, reset = run["n_timesteps"], True
-    callbacks = build_callbacks(run, out)
+    from sb3_infonav.callbacks import StopOnSignal
+    from sb3_infonav.validation import NonFiniteLossError
+
+    # SIGTERM (a batch scheduler) or Ctrl-C: finish the update in progress, save and exit; --resume continues
+    stop = StopOnSignal()
+    callbacks = [stop, *build_callbacks(run, out)]
+    model.nonfinite_checkpoint_dir = out / "checkpoints"
     print(f"Training {run['algo']} on {run['env']} for {remaining} steps ({run['n_envs']} envs) -> {out}")
     interrupted = False
-    # a batch scheduler stops a job with SIGTERM: save and exit as on Ctrl-C
-    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # even where the shell started us with SIGINT ignored
     try:
         model.learn(
             remaining, callback=callbacks, progress_bar=not args.no_progress, reset_num_timesteps=reset, tb_log_name="run"
         )
+        interrupted = stop.received is not None
     except KeyboardInterrupt:
         interrupted = True
+    except NonFiniteLossError:
+        env.close()
+        raise
     finally:
-        signal.signal(signal.SIGTERM, previous)
-    model.save(out / "final_model.zip")
+        stop.restore()
+    save_atomic(model, out / "final_model.zip")
     env.close()
     summary = {"num_timesteps": int(model.num_timesteps), "interrupted": interrupted}
     best = next((c for c in callbacks if hasattr(c, "best_success_rate")), None)

@@ -20,7 +20,9 @@ the same objective as ``"mean"`` with beta * state_dim and gamma * latent_dim.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 import torch as th
@@ -37,6 +39,7 @@ from torch.nn import functional as F
 from sb3_infonav.buffers import ORACLE_KEYS, InfoNavRolloutBuffer, InfoNavRolloutBufferSamples
 from sb3_infonav.policies import ABLATIONS, InfoNavPolicy, MultiInputPolicy, TDA3CPolicy
 from sb3_infonav.torch_layers import gaussian_kl
+from sb3_infonav.validation import SAVE_FORMAT, NonFiniteLossError, check_model_file, read_model_file
 
 SelfInfoNavA2C = TypeVar("SelfInfoNavA2C", bound="InfoNavA2C")
 
@@ -170,6 +173,10 @@ class InfoNavA2C(A2C):
         self.ce_target, self.loss_reduction, self.grad_share_interval = ce_target, loss_reduction, int(grad_share_interval)
         self.visibility_coef = visibility_coef
         self.detach_recon_target = detach_recon_target
+        # saved with the model, so that a later version can tell a file it cannot read (validation.check_model_file)
+        self.sb3_infonav_version, self.sb3_infonav_format = _package_version(), SAVE_FORMAT
+        #: where the model is saved when a loss term turns NaN or inf (None: the logger's folder, else the working one)
+        self.nonfinite_checkpoint_dir: str | os.PathLike[str] | None = None
         super().__init__(
             policy,
             env,
@@ -199,6 +206,46 @@ class InfoNavA2C(A2C):
                 )
                 load_into(self.policy.features_extractor.f, pretrained, f"encoder_weights={encoder_weights}")
                 self.policy.features_extractor.clear_cache()
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfInfoNavA2C],
+        path: str | os.PathLike[str] | Any,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfInfoNavA2C:
+        """:meth:`BaseAlgorithm.load`, after checking the file (complete, saved by this algorithm, in a format this
+        version reads) without unpickling it; a state dict that does not fit the policy fails with a message."""
+        saved_by = "an unknown version"
+        if isinstance(path, (str, os.PathLike)):
+            path = check_model_file(path, cls, "infonav_a2c")
+            saved_by = f"sb3-infonav {read_model_file(path)[1].get('sb3_infonav_version', '0.1.0 or older')}"
+        try:
+            model = super().load(
+                path,
+                env=env,
+                device=device,
+                custom_objects=custom_objects,
+                print_system_info=print_system_info,
+                force_reset=force_reset,
+                **kwargs,
+            )
+        except (RuntimeError, KeyError) as e:
+            # load_state_dict: the file's network is not the one this version builds from its saved kwargs
+            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise ValueError(
+                f"model file {path} was saved by {saved_by}, and its network does not fit this sb3-infonav "
+                f"{_package_version()} ({first}); load it with the version that saved it"
+            ) from None
+        model.sb3_infonav_version, model.sb3_infonav_format = _package_version(), SAVE_FORMAT
+        return model
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "nonfinite_checkpoint_dir"]
 
     @property
     def needs_oracle_labels(self) -> bool:
@@ -387,13 +434,30 @@ class InfoNavA2C(A2C):
         terms = self.loss_terms(batch)
         weighted = self.weighted_terms(terms)
         loss = th.stack(list(weighted.values())).sum()
+        if not th.isfinite(loss):
+            name = next((n for n, t in weighted.items() if not th.isfinite(t)), "loss")
+            self._stop_nonfinite(name, weighted.get(name, loss).item())
         if self.grad_share_interval and self._n_updates % self.grad_share_interval == 0:
             self._log_grad_shares(weighted)
         self.policy.optimizer.zero_grad()
         loss.backward()
-        th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+        grad_norm = th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+        if not th.isfinite(grad_norm):  # finite terms can still overflow in the backward pass
+            self.policy.optimizer.zero_grad()
+            self._stop_nonfinite("gradient", grad_norm.item())
         self.policy.optimizer.step()
         return terms, loss
+
+    def _stop_nonfinite(self, term: str, value: float) -> None:
+        """Save the model as it is before this update (still finite) and stop training, naming the step and the term."""
+        folder = Path(self.nonfinite_checkpoint_dir or self.logger.get_dir() or ".")
+        checkpoint: Path | None = folder / f"nonfinite_{self.num_timesteps}_steps.zip"
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            self.save(checkpoint)
+        except OSError:
+            checkpoint = None
+        raise NonFiniteLossError(term, value, self.num_timesteps, self._n_updates, checkpoint)
 
     def _log_grad_shares(self, weighted: dict[str, th.Tensor]) -> None:
         """Each weighted term's gradient norm on f as a share of their sum, so that a swamped term is visible."""
@@ -426,6 +490,10 @@ class InfoNavA2C(A2C):
         self.logger.record("train/loss", loss.item())
         for name in LossTerms.__dataclass_fields__:
             self.logger.record(f"train/{name}", getattr(terms, name).item())
+
+
+def _package_version() -> str:
+    return (Path(__file__).parent / "version.txt").read_text().strip()
 
 
 def _describe_env(env: VecEnv) -> str:

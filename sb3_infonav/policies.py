@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
@@ -21,6 +22,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from sb3_infonav.torch_layers import Imagination, ImaginationModule, InfoNavExtractor, TargetDrivenModule
+from sb3_infonav.validation import check_observation
 
 # policy kwargs of the Table I rows that change the network (the others change loss weights, see infonav_a2c.TABLE_I)
 ABLATIONS: dict[str, dict[str, Any]] = {
@@ -109,6 +111,17 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             freeze_encoder=self.freeze_encoder,
         )
         return data
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        # a wrong key, shape or dtype would otherwise fail inside SB3's preprocessing or f, or pass silently (float images)
+        check_observation(observation, self.observation_space)
+        return super().predict(observation, state, episode_start, deterministic)
 
     def _preprocess_image(self, images: th.Tensor) -> th.Tensor:
         """An image batch stored like the observations (uint8, channel-first) as f reads it."""

@@ -122,8 +122,35 @@ def make_encoder(encoder: str | Mapping[str, Any], image_shape: Sequence[int], s
             raise ValueError(
                 f"encoder must be one of {sorted(ENCODERS)} or a dict of SpectralConvEncoder kwargs, got {encoder!r}"
             )
-        encoder = ENCODERS[encoder]
+        name, encoder = repr(encoder), ENCODERS[encoder]
+    else:
+        name = "given"
+    _check_image_side(image_shape, name, **encoder)
     return SpectralConvEncoder(image_shape, state_dim, **encoder)
+
+
+def _check_image_side(image_shape: Sequence[int], name: str, **kwargs: Any) -> None:
+    """Raise ValueError when f's convolutions would shrink an image of this size to nothing (torch says so only
+    from inside the first forward pass, in terms of padded kernel sizes)."""
+    channels = kwargs.get("channels", (16, 32, 64, 128))
+    k, stride, pad = kwargs.get("kernel_size", 3), kwargs.get("stride", 2), kwargs.get("padding", 1)
+    final = kwargs.get("final_conv", 0)
+
+    def out_side(side: int) -> int:
+        for _ in channels:
+            side = (side + 2 * pad - k) // stride + 1
+            if side < 1:
+                return 0
+        return side - final + 1 if final else side
+
+    h, w = int(image_shape[1]), int(image_shape[2])
+    if min(out_side(h), out_side(w)) < 1:
+        need = next(n for n in range(1, 4096) if out_side(n) >= 1)
+        convs = f"{len(channels)} stride-{stride} {k}x{k} convolutions" + (f" and a {final}x{final} one" if final else "")
+        raise ValueError(
+            f"images of {h}x{w} are too small for the {name} encoder f ({convs}): it needs at least {need}x{need}; "
+            f"pass a larger resolution= to the env, or encoder='light'"
+        )
 
 
 _HASH_WEIGHTS: dict[tuple[int, th.device], th.Tensor] = {}

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 ALGO_NAME = "infonav_a2c"
@@ -50,10 +51,42 @@ def register_zoo_algorithm() -> None:
     HYPERPARAMS_CONVERTER[ALGO_NAME] = dict  # the sampler already returns constructor kwargs
 
 
+def check_zoo_args(zoo_args: list[str]) -> None:
+    """Check ``--env`` and the ``--conf-file`` section for ``--algo`` before rl_zoo3 builds anything.
+
+    rl_zoo3 passes every key of the section to the algorithm's constructor, so a RecurrentPPO file given to
+    ``--algo infonav_a2c`` ends in a TypeError from ``A2C.__init__``; this names the file, the key and the
+    algorithm it belongs to instead.
+    """
+    from rl_zoo3 import utils
+
+    from sb3_infonav.cli_train import load_section, parse_policy_kwargs
+    from sb3_infonav.validation import check_env_id, check_hyperparams
+
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--algo", default="ppo")
+    parser.add_argument("--env", default="CartPole-v1")
+    parser.add_argument("-conf", "--conf-file", default=None)
+    known, _ = parser.parse_known_args(zoo_args)
+    check_env_id(known.env)
+    if known.conf_file is None or known.algo not in utils.ALGOS:
+        return  # rl_zoo3's own hyperparams/ folder, or an algorithm rl_zoo3 rejects with its own message
+    path = Path(known.conf_file)
+    if path.suffix not in (".yml", ".yaml") or not path.is_file():
+        return  # a Python config module, or a missing file (rl_zoo3 says so)
+    section = load_section(path, known.env)
+    if "policy_kwargs" in section:
+        section["policy_kwargs"] = parse_policy_kwargs(section["policy_kwargs"])
+    check_hyperparams(section, known.algo, utils.ALGOS[known.algo], f"{path} [{known.env}]", dict(utils.ALGOS), zoo=True)
+
+
 def run_zoo(command: str, zoo_args: list[str]) -> None:
     """Run ``rl_zoo3``'s ``train`` or ``enjoy`` with the given arguments."""
     register_zoo_algorithm()
     import sb3_infonav  # noqa: F401  (registers the env ids in this process)
+
+    if command == "train":
+        check_zoo_args(zoo_args)
 
     if command == "train":
         from rl_zoo3.train import train as entry

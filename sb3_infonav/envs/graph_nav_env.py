@@ -64,8 +64,15 @@ def load_tasks(tasks: str | os.PathLike[str] | Sequence[Mapping[str, Any] | NavT
         path = Path(tasks)
         if not path.is_file():
             raise FileNotFoundError(f"task list {path} does not exist")
-        data = json.loads(path.read_text())
-        tasks = data["tasks"] if isinstance(data, dict) else data
+        try:
+            data = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise ValueError(
+                f'task list {path} is not valid JSON ({e}); expected a list of tasks or {{"tasks": [...]}}'
+            ) from None
+        tasks = data.get("tasks") if isinstance(data, dict) else data
+        if not isinstance(tasks, list):
+            raise ValueError(f'task list {path} must hold a list of tasks or {{"tasks": [...]}}, got {type(data).__name__}')
     return [t if isinstance(t, NavTask) else NavTask.from_dict(t) for t in tasks]
 
 
@@ -166,6 +173,10 @@ class GraphNavEnv(gym.Env):
             raise ValueError(f"target_mode must be 'image' or 'label', got {target_mode!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if resolution is not None and (
+            isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) or resolution < 1
+        ):
+            raise ValueError(f"resolution must be a positive integer (the image side in pixels), got {resolution!r}")
         loaded = [s if isinstance(s, SceneGraph) else SceneGraph.load(s) for s in scenes]
         chosen = [s for s in loaded if split is None or s.split in (None, split)]
         if not chosen:
@@ -194,9 +205,23 @@ class GraphNavEnv(gym.Env):
                     f"scenes: {self.scene_names}"
                 )
         else:
-            for t in self.task_list:
+            for i, t in enumerate(self.task_list):
                 if t.scene not in self._runtimes:
-                    raise ValueError(f"task {t} names scene {t.scene!r}, which this env does not have ({self.scene_names})")
+                    raise ValueError(f"task {i} names scene {t.scene!r}, which this env does not have ({self.scene_names})")
+                scene = self._runtimes[t.scene].scene
+                for what, state in (("start", t.start), ("target_view", t.target_view)):
+                    if not 0 <= state < scene.num_states:
+                        raise ValueError(f"task {i}: {what} {state} is not a state of {t.scene!r} (0..{scene.num_states - 1})")
+                names = {o.id: o.name for o in scene.objects}
+                if t.goal_object not in names:
+                    raise ValueError(
+                        f"task {i}: scene {t.scene!r} has no object with id {t.goal_object} "
+                        f"(its objects: {sorted(names)[:20]})"
+                    )
+                if t.goal_class and t.goal_class != names[t.goal_object]:
+                    raise ValueError(
+                        f"task {i}: object {t.goal_object} of {t.scene!r} is a {names[t.goal_object]}, not a {t.goal_class}"
+                    )
         self._task_index = 0
 
         img = next(iter(self._runtimes.values())).images
