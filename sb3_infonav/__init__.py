@@ -3,6 +3,7 @@
 from pathlib import Path
 
 from sb3_infonav.envs import GraphNavEnv, NavTask, register_envs
+from sb3_infonav.export import export_policy, load_policy
 from sb3_infonav.infonav_a2c import InfoNavA2C
 from sb3_infonav.policies import InfoNavPolicy, TDA3CPolicy
 
@@ -10,4 +11,13 @@ __version__ = (Path(__file__).parent / "version.txt").read_text().strip()
 
 register_envs()
 
-__all__ = ["GraphNavEnv", "InfoNavA2C", "InfoNavPolicy", "NavTask", "TDA3CPolicy", "__version__"]
+__all__ = [
+    "GraphNavEnv",
+    "InfoNavA2C",
+    "InfoNavPolicy",
+    "NavTask",
+    "TDA3CPolicy",
+    "__version__",
+    "export_policy",
+    "load_policy",
+]
