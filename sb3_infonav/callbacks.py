@@ -134,7 +134,7 @@ class NavEvalCallback(BaseCallback):
         result = evaluate(
             self.env_id,
             self._tasks,  # type: ignore[arg-type]
-            ModelPolicy(self.model, deterministic=self.deterministic),
+            ModelPolicy(self.model, deterministic=self.deterministic, seed=self.seed),
             env_kwargs=self.env_kwargs,
             seed=self.seed,
             progress=False,
@@ -148,7 +148,7 @@ class NavEvalCallback(BaseCallback):
             train = evaluate(
                 self.env_id,
                 self._train_tasks,
-                ModelPolicy(self.model, deterministic=self.deterministic),
+                ModelPolicy(self.model, deterministic=self.deterministic, seed=self.seed),
                 env_kwargs=self.train_env_kwargs,
                 seed=self.seed,
                 progress=False,

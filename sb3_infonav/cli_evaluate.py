@@ -245,7 +245,7 @@ def run(args: argparse.Namespace) -> int:
         if name == "random":
             return ev.RandomPolicy(args.seed)
         label = Path(args.model).name.removesuffix(".zip")
-        return ev.ModelPolicy(model, deterministic=args.deterministic, label=label)
+        return ev.ModelPolicy(model, deterministic=args.deterministic, label=label, seed=args.seed)
 
     names = [policy_name] + ([n for n in ("oracle", "random") if n != policy_name] if args.baselines else [])
     results = []

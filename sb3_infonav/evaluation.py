@@ -570,24 +570,67 @@ class RandomPolicy(EvalPolicy):
 class ModelPolicy(EvalPolicy):
     """A trained SB3 model, through ``model.predict`` (recurrent policies get their state and ``episode_start``).
 
+    Each env is predicted on its own, and sampled actions draw from a torch generator seeded by (seed, task index),
+    so that the episodes of a task list do not depend on how many envs share a batch (``--n-envs``): a batch of one
+    gives the same floats whatever the other envs hold, and no episode consumes another's random numbers.
+
     :param model: an SB3 algorithm (InfoNavA2C, A2C, PPO, RecurrentPPO, ...)
     :param deterministic: take the most likely action instead of sampling
     :param label: row name
+    :param seed: base seed of the sampled actions
     """
 
-    def __init__(self, model: Any, deterministic: bool = False, label: str = "model") -> None:
-        self.model, self.deterministic, self.label = model, deterministic, label
+    def __init__(self, model: Any, deterministic: bool = False, label: str = "model", seed: int = 0) -> None:
+        self.model, self.deterministic, self.label, self.seed = model, deterministic, label, int(seed)
         self._state: Any = None
+        self._rng_states: dict[int, Any] = {}
 
     def reset(self) -> None:
         self._state = None  # a recurrent state left by an earlier evaluation
+        self._rng_states.clear()
+
+    def _cuda(self) -> list[Any]:
+        device = getattr(self.model, "device", None)
+        return [device] if device is not None and getattr(device, "type", "") == "cuda" else []
+
+    def start_episode(self, env_index: int, task_index: int) -> None:
+        if self.deterministic:
+            return
+        import torch
+
+        seed = int(np.random.SeedSequence([self.seed, task_index]).generate_state(1)[0])
+        with torch.random.fork_rng(devices=self._cuda()):
+            torch.manual_seed(seed)
+            self._rng_states[env_index] = (torch.get_rng_state(), [torch.cuda.get_rng_state(d) for d in self._cuda()])
+
+    def _predict_one(self, obs: Any, state: Any, episode_start: np.ndarray) -> tuple[np.ndarray, Any]:
+        # non-recurrent policies ignore state and episode_start and hand the state back unchanged
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=self.deterministic)
 
     def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
-        # non-recurrent policies ignore state and episode_start and hand the state back unchanged
-        actions, self._state = self.model.predict(
-            obs, state=self._state, episode_start=episode_starts, deterministic=self.deterministic
-        )
-        return np.asarray(actions, dtype=np.int64).reshape(-1)
+        import torch
+
+        n = len(episode_starts)
+        actions = np.empty(n, dtype=np.int64)
+        states = []
+        for i in range(n):
+            obs_i = {k: v[i : i + 1] for k, v in obs.items()} if isinstance(obs, dict) else obs[i : i + 1]
+            state_i = None if self._state is None else tuple(s[:, i : i + 1] for s in self._state)
+            if self.deterministic or i not in self._rng_states:
+                action, state = self._predict_one(obs_i, state_i, episode_starts[i : i + 1])
+            else:
+                cpu, cuda = self._rng_states[i]
+                with torch.random.fork_rng(devices=self._cuda()):
+                    torch.set_rng_state(cpu)
+                    for d, st in zip(self._cuda(), cuda):
+                        torch.cuda.set_rng_state(st, d)
+                    action, state = self._predict_one(obs_i, state_i, episode_starts[i : i + 1])
+                    self._rng_states[i] = (torch.get_rng_state(), [torch.cuda.get_rng_state(d) for d in self._cuda()])
+            actions[i] = int(np.asarray(action).reshape(-1)[0])
+            states.append(state)
+        if states and states[0] is not None:  # a recurrent state: (n_layers, n_envs, hidden) arrays
+            self._state = tuple(np.concatenate([s[k] for s in states], axis=1) for k in range(len(states[0])))
+        return actions
 
 
 #: --algo name -> (module, class)

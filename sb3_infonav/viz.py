@@ -152,6 +152,8 @@ def draw_trajectory(ax: Any, env: GraphNavEnv, episode: EpisodeResult) -> None:
     pad = 0.6 * scene.grid_step
     ax.set_xlim(pos[:, 0].min() - pad, pos[:, 0].max() + pad)
     ax.set_ylim(pos[:, 1].max() + pad, pos[:, 1].min() - pad)
+    # the equal aspect widens one of the two ranges at draw time; a fixed one makes matplotlib log a warning per map
+    ax.set_autoscale_on(True)
     ax.tick_params(labelsize=7)
     outcome = "success" if episode.success else "failure"
     ax.set_title(
