@@ -688,13 +688,9 @@ def load_model(path: str | os.PathLike[str], algo: str = "auto", device: str = "
     """
     import importlib
 
-    p = Path(path)
-    if not p.is_file() and p.with_suffix(".zip").is_file():
-        p = p.with_suffix(".zip")
-    if not p.is_file():
-        raise FileNotFoundError(f"model file {path} does not exist (expected a .zip saved by model.save)")
-    if not zipfile.is_zipfile(p):
-        raise ValueError(f"model file {p} is not a zip archive saved by an SB3 model")
+    from sb3_infonav.validation import read_model_file
+
+    p, _, _ = read_model_file(path)  # missing, truncated, damaged, or not a model: one message, before unpickling
     key = resolve_algo(p, algo)
     module, name = ALGOS[key]
     try:
@@ -702,6 +698,8 @@ def load_model(path: str | os.PathLike[str], algo: str = "auto", device: str = "
     except ImportError as e:
         extra = " (pip install sb3-contrib)" if module == "sb3_contrib" else ""
         raise ImportError(f"--algo {key} needs {module}.{name}, which cannot be imported: {e}{extra}") from None
+    if key == "infonav_a2c":
+        return cls.load(p, device=device)  # its load() names what does not fit (validation.check_model_file)
     try:
         return cls.load(p, device=device)
     except (RuntimeError, KeyError, ValueError) as e:

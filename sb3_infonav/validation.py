@@ -13,6 +13,7 @@ import json
 import os
 import pickletools
 import zipfile
+import zlib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -323,7 +324,7 @@ def read_model_file(path: str | os.PathLike[str]) -> tuple[Path, dict[str, Any],
             data = json.loads(zf.read("data"))
             version_entry = "_stable_baselines3_version"
             sb3_version = zf.read(version_entry).decode().strip() if version_entry in names else ""
-    except (zipfile.BadZipFile, EOFError, OSError) as e:
+    except (zipfile.BadZipFile, EOFError, OSError, zlib.error) as e:
         raise ValueError(
             f"model file {p} is not a complete zip archive ({e}): truncated, or not written by model.save"
         ) from None

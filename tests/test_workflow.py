@@ -65,11 +65,14 @@ def test_ctrl_c_saves_a_model_that_resumes(tmp_path, monkeypatch):
 
 
 def test_train_errors_name_the_input(tmp_path):
-    with pytest.raises(FileNotFoundError, match="config nope.yml not found"):
+    # the command line turns these into one line on stderr (SystemExit); the functions raise them as such
+    with pytest.raises(SystemExit, match="config nope.yml not found"):
         main(["train", "--config", "nope.yml", "--out", str(tmp_path)])
+    with pytest.raises(FileNotFoundError, match="config nope.yml not found"):
+        resolve_config_path("nope.yml")
     bad = tmp_path / "c.yml"
     bad.write_text("SomeOther-v0: {n_envs: 1}\n")
-    with pytest.raises(ValueError, match="no section for env 'InfoNav/TestHouse-v0'"):
+    with pytest.raises(SystemExit, match="no section for env 'InfoNav/TestHouse-v0'"):
         main(["train", *TINY, "--config", str(bad), "--out", str(tmp_path / "r")])
     with pytest.raises(SystemExit, match="no config.yml"):
         main(["train", "--resume", str(tmp_path)])

@@ -76,6 +76,14 @@ def load_tasks(tasks: str | os.PathLike[str] | Sequence[Mapping[str, Any] | NavT
     return [t if isinstance(t, NavTask) else NavTask.from_dict(t) for t in tasks]
 
 
+def check_resolution(resolution: Any) -> None:
+    """Raise ValueError unless ``resolution`` is None or a positive integer (an image side in pixels)."""
+    if resolution is not None and (
+        isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) or resolution < 1
+    ):
+        raise ValueError(f"resolution must be a positive integer (the image side in pixels), got {resolution!r}")
+
+
 def save_tasks(tasks: Sequence[NavTask], path: str | os.PathLike[str], **meta: Any) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -173,10 +181,7 @@ class GraphNavEnv(gym.Env):
             raise ValueError(f"target_mode must be 'image' or 'label', got {target_mode!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if resolution is not None and (
-            isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) or resolution < 1
-        ):
-            raise ValueError(f"resolution must be a positive integer (the image side in pixels), got {resolution!r}")
+        check_resolution(resolution)
         loaded = [s if isinstance(s, SceneGraph) else SceneGraph.load(s) for s in scenes]
         chosen = [s for s in loaded if split is None or s.split in (None, split)]
         if not chosen:

@@ -10,7 +10,7 @@ from typing import Any
 import gymnasium as gym
 
 from sb3_infonav._data import data_root, env_definition
-from sb3_infonav.envs.graph_nav_env import GraphNavEnv
+from sb3_infonav.envs.graph_nav_env import GraphNavEnv, check_resolution
 from sb3_infonav.scenes.scene_graph import SceneGraph
 from sb3_infonav.scenes.testing import make_test_scene
 
@@ -19,6 +19,7 @@ TEST_GOAL_CLASSES = {"kitchen": {"known": ["Fridge"], "novel": ["Television"]}}
 
 def make_test_env(resolution: int = 64, targets: str = "all", **kwargs: Any) -> GraphNavEnv:
     """The hand-made test scene (three rooms, two goal objects); for tests and smoke runs."""
+    check_resolution(resolution)
     kwargs.setdefault("goal_classes", TEST_GOAL_CLASSES)
     kwargs.pop("split", None)  # one scene serves every split
     return GraphNavEnv([make_test_scene(resolution)], targets=targets, **kwargs)
