@@ -57,6 +57,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         return int(args.func(args) or 0)
+    except SystemExit as e:
+        if isinstance(e.code, str):  # a subcommand's own error message
+            raise SystemExit("; ".join(line.strip() for line in e.code.splitlines() if line.strip())) from None
+        raise
     except INPUT_ERRORS as e:
         if os.environ.get("SB3_INFONAV_TRACEBACK"):
             raise

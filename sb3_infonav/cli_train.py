@@ -265,6 +265,9 @@ def train(args: argparse.Namespace) -> int:
             return 0
         reset = False
     else:
+        from sb3_infonav.validation import check_env_id
+
+        check_env_id(args.env)  # before looking for its section in the config
         run = resolve(args)
         check_run(run)  # before the run directory exists: a bad config leaves nothing behind
         out = Path(args.out) if args.out else default_run_dir(run["env"], run["algo"])

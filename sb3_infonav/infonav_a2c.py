@@ -455,7 +455,7 @@ class InfoNavA2C(A2C):
         try:
             folder.mkdir(parents=True, exist_ok=True)
             self.save(checkpoint)
-        except OSError:
+        except Exception:  # the error to report is the non-finite term, not a failed save
             checkpoint = None
         raise NonFiniteLossError(term, value, self.num_timesteps, self._n_updates, checkpoint)
 

@@ -318,8 +318,10 @@ def read_model_file(path: str | os.PathLike[str]) -> tuple[Path, dict[str, Any],
             if damaged is not None:
                 raise ValueError(f"model file {p} is damaged: {damaged} fails its CRC check (a partial copy?)")
             if "data" not in names or "policy.pth" not in names:
+                # a truncated model can still open as a zip: the archive of policy.pth nested inside it
                 raise ValueError(
-                    f"model file {p} is a zip archive but not a model saved by model.save (it holds {sorted(names)[:6]})"
+                    f"model file {p} is not a complete model saved by model.save: truncated, or another kind of zip "
+                    f"(it holds {sorted(names)[:4]}{' ...' if len(names) > 4 else ''}, no data and policy.pth)"
                 )
             data = json.loads(zf.read("data"))
             version_entry = "_stable_baselines3_version"

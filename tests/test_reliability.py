@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import subprocess
 import sys
 import zipfile
@@ -59,10 +60,10 @@ def write_config(tmp_path: Path, body: str) -> Path:
 # ---------------------------------------------------------------------------------------------- predict
 def test_predict_names_a_wrong_observation():
     model = small_model()
-    obs = model.env.reset()  # channel-last, as the env returns it; batch of 2
+    obs = make_vec_env(ENV, n_envs=2, env_kwargs=dict(resolution=16)).reset()  # channel-last, as the env returns it
     model.predict(obs)
     model.predict({k: v[0] for k, v in obs.items()})  # one observation without a batch dimension
-    model.predict({k: (v.transpose(0, 3, 1, 2) if v.ndim == 4 else v) for k, v in obs.items()})  # channel-first
+    model.predict(model.env.reset())  # channel-first, as the policy stores it
     cases = [
         ({k: v for k, v in obs.items() if k != "target"}, ValueError, r"keys .*missing \['target'\]"),
         ({**obs, "depth": obs["view_0"]}, ValueError, r"unexpected \['depth'\]"),
@@ -159,14 +160,15 @@ def test_a_truncated_model_file(saved, tmp_path):
     for cut in (len(whole) // 2, len(whole) - 30):
         bad = tmp_path / f"cut{cut}.zip"
         bad.write_bytes(whole[:cut])
-        with pytest.raises(ValueError, match=f"model file {bad} is not a complete zip archive .*truncated"):
+        with pytest.raises(ValueError, match=f"model file {bad} is not a complete .*truncated"):
             InfoNavA2C.load(bad)
-        assert f"model file {bad} is not a complete zip archive" in cli_error(["evaluate", str(bad), "--env", ENV])
+        assert f"model file {bad} is not a complete" in cli_error(["evaluate", str(bad), "--env", ENV])
     flipped = bytearray(whole)
     # a bit flipped inside a stored member (the archive still opens): its CRC says so
     with zipfile.ZipFile(saved / "model.zip") as zf:
         info = zf.getinfo("policy.pth")
-    offset = info.header_offset + 30 + len(info.filename) + len(info.extra) + 10
+    name_len, extra_len = struct.unpack("<HH", whole[info.header_offset + 26 : info.header_offset + 30])
+    offset = info.header_offset + 30 + name_len + extra_len + 10
     flipped[offset] ^= 0xFF
     bad = tmp_path / "flipped.zip"
     bad.write_bytes(bytes(flipped))
@@ -184,7 +186,7 @@ def test_a_model_of_another_algorithm(saved):
     not_a_model = saved / "not_a_model.zip"
     with zipfile.ZipFile(not_a_model, "w") as zf:
         zf.writestr("readme.txt", "hello")
-    with pytest.raises(ValueError, match="is a zip archive but not a model saved by model.save"):
+    with pytest.raises(ValueError, match=r"is not a complete model saved by model.save: .* \(it holds \['readme.txt'\]"):
         InfoNavA2C.load(not_a_model)
 
 
@@ -256,31 +258,25 @@ def test_a_resolution_the_encoder_cannot_take():
 
 
 # ---------------------------------------------------------------------------------------------- NaN
-def _nan_at_update(model: InfoNavA2C, update: int, term: str = "kl_loss") -> None:
-    real = model.loss_terms
-
-    def loss_terms(batch):
-        terms = real(batch)
-        if model._n_updates == update:
-            setattr(terms, term, getattr(terms, term) * float("nan"))
-        return terms
-
-    model.loss_terms = loss_terms  # type: ignore[method-assign]
-
-
-def test_nan_in_a_loss_term_stops_naming_step_and_term_after_a_checkpoint(tmp_path):
+def test_nan_in_a_loss_term_stops_naming_step_and_term_after_a_checkpoint(tmp_path, monkeypatch):
     model = small_model()
     model.set_logger(configure(str(tmp_path / "log"), []))
     model.nonfinite_checkpoint_dir = tmp_path / "checkpoints"
-    _nan_at_update(model, 3)
+    real_terms, real_step = InfoNavA2C.loss_terms, InfoNavA2C.gradient_step
     before: dict[str, th.Tensor] = {}  # the parameters as the update that goes wrong finds them
-    real_step = model.gradient_step
 
-    def gradient_step(batch):
-        before.update({k: v.clone() for k, v in model.policy.state_dict().items()})
-        return real_step(batch)
+    def loss_terms(self, batch):
+        terms = real_terms(self, batch)
+        if self._n_updates == 3:
+            terms.kl_loss = terms.kl_loss * float("nan")
+        return terms
 
-    model.gradient_step = gradient_step  # type: ignore[method-assign]
+    def gradient_step(self, batch):
+        before.update({k: v.detach().clone() for k, v in self.policy.named_parameters()})
+        return real_step(self, batch)
+
+    monkeypatch.setattr(InfoNavA2C, "loss_terms", loss_terms)
+    monkeypatch.setattr(InfoNavA2C, "gradient_step", gradient_step)
     with pytest.raises(
         NonFiniteLossError, match=r"kl_loss is nan at step 40 \(update 4\); the model before this update is saved"
     ) as e:
@@ -288,8 +284,11 @@ def test_nan_in_a_loss_term_stops_naming_step_and_term_after_a_checkpoint(tmp_pa
     assert e.value.term == "kl_loss" and e.value.num_timesteps == 40
     saved = InfoNavA2C.load(e.value.checkpoint)
     assert e.value.checkpoint == tmp_path / "checkpoints" / "nonfinite_40_steps.zip" and saved.num_timesteps == 40
-    for k, v in saved.policy.state_dict().items():
-        assert th.isfinite(v).all() and th.equal(v, before[k]), k  # the update was not applied
+    # the update was not applied: the parameters are those it found, the optimizer has taken 3 steps
+    for k, v in saved.policy.named_parameters():
+        assert th.isfinite(v).all() and th.equal(v, before[k]), k
+    steps = {int(st["step"]) for st in saved.policy.optimizer.state_dict()["state"].values()}
+    assert steps == {3}
 
 
 def test_nan_from_the_command_line(tmp_path, monkeypatch):
