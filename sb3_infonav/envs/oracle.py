@@ -9,7 +9,7 @@ location, the geodesic distance in metres (``Geo`` of Eq. 1). It is computed onc
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -40,9 +40,13 @@ class GoalField:
     shortest_actions: np.ndarray
     geodesic: np.ndarray
     starts: np.ndarray
-    #: oracle_action, goal, geodesic, shortest_actions as Python lists: the env's step indexes them with Python ints
-    #: (faster than numpy scalars)
-    lists: tuple[list, list, list, list] = field(repr=False, compare=False, default=((), (), (), ()))  # type: ignore[assignment]
+
+    @property
+    def lists(self) -> tuple[list, list, list, list]:
+        """oracle_action, goal, geodesic, shortest_actions as Python lists: the env's step indexes them with Python
+        ints (faster than numpy scalars). Made at each reset, not cached: as lists a field takes 5x the memory of
+        its arrays, and a worker's cache of every goal set it has seen would keep growing for hours."""
+        return self.oracle_action.tolist(), self.goal.tolist(), self.geodesic.tolist(), self.shortest_actions.tolist()
 
 
 class SceneOracle:
@@ -129,5 +133,4 @@ class SceneOracle:
         starts = np.flatnonzero(reachable & ~goal).astype(np.int32)
         for arr in (goal, action_distance, oracle, shortest, geodesic, starts):
             arr.flags.writeable = False
-        lists = (oracle.tolist(), goal.tolist(), geodesic.tolist(), shortest.tolist())
-        return GoalField(goal, action_distance, oracle, shortest, geodesic, starts, lists)
+        return GoalField(goal, action_distance, oracle, shortest, geodesic, starts)
