@@ -185,7 +185,7 @@ def check_run(run: dict[str, Any]) -> None:
             pass
     check_hyperparams(hp, run["algo"], algo_class(run["algo"]), source, others, extra_keys=ZOO_KEYS)
     for key in ("env_kwargs", "eval_env_kwargs"):
-        check_env_kwargs(run["env"], hp.get(key) or {}, f"{source} {key}")
+        check_env_kwargs(run["env"], hp.get(key) or {}, source)
 
 
 def save_atomic(model: Any, path: Path) -> None:

@@ -170,7 +170,8 @@ def check_hyperparams(
                 )
             close = difflib.get_close_matches(key, [*params, *allowed], n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ValueError(f"{source}: unknown key {key!r}{hint}; {algo} takes {sorted(set(params) - {'env', 'policy'})}")
+            takes = sorted(k for k in params if not k.startswith("_") and k not in ("env", "policy"))
+            raise ValueError(f"{source}: unknown key {key!r}{hint}; {algo} takes {takes} and rl-zoo's {sorted(allowed)}")
         problem = _type_problem(value, params[key].default, zoo)
         if problem:
             raise ValueError(f"{source}: {key} must be {problem}, got {value!r} ({type(value).__name__})")
@@ -216,7 +217,7 @@ def check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any], source: str) ->
         if key not in takes:
             close = difflib.get_close_matches(key, sorted(takes), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ValueError(f"{source}: env_kwargs has unknown key {key!r}{hint} for {env_id}")
+            raise ValueError(f"{source}: env kwarg {key!r}{hint} is not one that {env_id} takes; it takes {sorted(takes)}")
 
 
 # ---------------------------------------------------------------------------------------------- observations

@@ -99,7 +99,10 @@ def test_predict_names_a_wrong_observation():
             r"policy 'MultiInputLstmPolicy' is not one of infonav_a2c's policies .*--algo recurrent_ppo",
         ),
         ('policy_kwargs: "dict(state_dimm=8)"', r"policy_kwargs has unknown key 'state_dimm' \(did you mean 'state_dim'\?\)"),
-        ("env_kwargs: {resolutoin: 16}", r"env_kwargs has unknown key 'resolutoin' \(did you mean 'resolution'\?\)"),
+        (
+            "env_kwargs: {resolutoin: 16}",
+            r"env kwarg 'resolutoin' \(did you mean 'resolution'\?\) is not one that InfoNav/TestHouse-v0 takes",
+        ),
     ],
 )
 def test_a_bad_config_names_the_file_and_key_and_leaves_no_run(tmp_path, body, expected):

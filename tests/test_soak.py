@@ -13,8 +13,8 @@ checkpoints every 20k steps. Once a minute it samples the resident set size of t
 
 The bound: after a warm-up of a third of the run (the frozen f's cache fills with the states of the images seen,
 bounded by the dataset's size), the anonymous memory of all processes (see :func:`memory`) may grow by at most
-``max(64 MiB, 5%)`` of its value at that point. A leak of one rollout's images per update (about 0.7 MiB) would
-exceed it within two minutes. The total RSS is recorded as well.
+``max(64 MiB, 5%)`` of its value at that point. A leak of one rollout's images per update (1.4 MiB with 2 envs
+at 64x64) would exceed it within a minute. The total RSS is recorded as well.
 """
 
 from __future__ import annotations
