@@ -615,7 +615,7 @@ class ModelPolicy(EvalPolicy):
         states = []
         for i in range(n):
             obs_i = {k: v[i : i + 1] for k, v in obs.items()} if isinstance(obs, dict) else obs[i : i + 1]
-            state_i = None if self._state is None else tuple(s[:, i : i + 1] for s in self._state)
+            state_i = None if self._state is None else _state_of(self._state, i)
             if self.deterministic or i not in self._rng_states:
                 action, state = self._predict_one(obs_i, state_i, episode_starts[i : i + 1])
             else:
@@ -628,9 +628,23 @@ class ModelPolicy(EvalPolicy):
                     self._rng_states[i] = (torch.get_rng_state(), [torch.cuda.get_rng_state(d) for d in self._cuda()])
             actions[i] = int(np.asarray(action).reshape(-1)[0])
             states.append(state)
-        if states and states[0] is not None:  # a recurrent state: (n_layers, n_envs, hidden) arrays
-            self._state = tuple(np.concatenate([s[k] for s in states], axis=1) for k in range(len(states[0])))
+        if states and states[0] is not None:
+            self._state = _join_states(states)
         return actions
+
+
+def _state_of(state: Any, i: int) -> Any:
+    """Env ``i``'s part of a recurrent state: sb3-contrib's tuple of (n_layers, n_envs, hidden) arrays, or one
+    array with the envs first."""
+    if isinstance(state, tuple):
+        return tuple(s[:, i : i + 1] for s in state)
+    return state[i : i + 1]
+
+
+def _join_states(states: list[Any]) -> Any:
+    if isinstance(states[0], tuple):
+        return tuple(np.concatenate([s[k] for s in states], axis=1) for k in range(len(states[0])))
+    return np.concatenate(states, axis=0)
 
 
 #: --algo name -> (module, class)
