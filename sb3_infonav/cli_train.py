@@ -282,7 +282,8 @@ def train(args: argparse.Namespace) -> int:
     # SIGTERM (a batch scheduler) or Ctrl-C: finish the update in progress, save and exit; --resume continues
     stop = StopOnSignal()
     callbacks = [stop, *build_callbacks(run, out)]
-    model.nonfinite_checkpoint_dir = out / "checkpoints"
+    if hasattr(model, "nonfinite_checkpoint_dir"):  # InfoNavA2C stops on a NaN loss term, saving a checkpoint here
+        model.nonfinite_checkpoint_dir = out / "checkpoints"
     print(f"Training {run['algo']} on {run['env']} for {remaining} steps ({run['n_envs']} envs) -> {out}")
     interrupted = False
     try:

@@ -372,7 +372,7 @@ def check_model_file(path: str | os.PathLike[str], algo_cls: type, algo: str | N
         )
     policy = saved_policy_class(data)
     ours = {f"{c.__module__}.{c.__name__}" for c in getattr(algo_cls, "policy_aliases", {}).values()}
-    if policy and ours and policy not in ours and policy.startswith("sb3_infonav.") is False:
+    if policy and ours and policy not in ours and not policy.startswith("sb3_infonav."):
         guess = "recurrent_ppo" if "recurrent" in policy else "a2c or ppo"
         raise ValueError(
             f"model file {p} holds a {policy} policy, which {name} does not train (its policies: {sorted(ours)}); "
