@@ -44,8 +44,9 @@ class GoalField:
     @property
     def lists(self) -> tuple[list, list, list, list]:
         """oracle_action, goal, geodesic, shortest_actions as Python lists: the env's step indexes them with Python
-        ints (faster than numpy scalars). Made at each reset, not cached: as lists a field takes 5x the memory of
-        its arrays, and a worker's cache of every goal set it has seen would keep growing for hours."""
+        ints (faster than numpy scalars). Made at each reset, not cached: with its lists a field takes about 4x the
+        memory of its arrays (32 against 9 KB for 732 states), and a worker's cache of the goal sets it has seen
+        grows for hours (SynthHouse train: 9054 of them, about 270 MiB per worker with lists, 72 MiB without)."""
         return self.oracle_action.tolist(), self.goal.tolist(), self.geodesic.tolist(), self.shortest_actions.tolist()
 
 
