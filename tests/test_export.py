@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import zipfile
@@ -19,6 +20,17 @@ from sb3_infonav.torch_layers import make_encoder
 
 ENV = "InfoNav/TestHouse-v0"
 ROOT = Path(__file__).resolve().parents[1]
+#: subprocesses train tiny models too (see one_torch_thread)
+SUB_ENV = dict(os.environ, OMP_NUM_THREADS="1")
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    # tiny models: a second thread only adds synchronisation, which a busy 2-core machine turns into seconds an update
+    n = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(n)
 
 
 def trained_model(policy: str = "MultiInputPolicy", **policy_kwargs) -> InfoNavA2C:
@@ -72,19 +84,21 @@ def test_export_from_the_command_line_and_the_plain_loop_example(tmp_path):
     model = trained_model(freeze_encoder=True)
     model.save(tmp_path / "model.zip")
     run = [sys.executable, "-m", "sb3_infonav.cli", "export", str(tmp_path / "model.zip"), "--out", str(tmp_path / "policy")]
-    proc = subprocess.run(run, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(run, cwd=tmp_path, capture_output=True, text=True, timeout=300, env=SUB_ENV)
     assert proc.returncode == 0, proc.stderr
     assert "load with sb3_infonav.load_policy" in proc.stdout
     same_actions(InfoNavA2C.load(tmp_path / "model.zip"), load_policy(tmp_path / "policy"), steps=10)
 
     example = [sys.executable, str(ROOT / "docs" / "run_exported_policy.py"), str(tmp_path / "policy"), "--env", ENV]
-    proc = subprocess.run([*example, "--episodes", "3"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [*example, "--episodes", "3"], cwd=tmp_path, capture_output=True, text=True, timeout=300, env=SUB_ENV
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.count("episode ") == 3 and "success rate" in proc.stdout
 
     # what the loader refuses, each with one message
     bad = [sys.executable, "-m", "sb3_infonav.cli", "export", str(tmp_path / "missing.zip"), "--out", str(tmp_path / "x")]
-    proc = subprocess.run(bad, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(bad, cwd=tmp_path, capture_output=True, text=True, timeout=300, env=SUB_ENV)
     assert proc.returncode != 0 and proc.stderr.strip().startswith("sb3-infonav export: error: model file")
     assert not (tmp_path / "x").exists()
 

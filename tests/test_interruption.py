@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+import torch as th
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -59,6 +60,19 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+#: subprocesses train tiny models too (see one_torch_thread)
+SUB_ENV = dict(os.environ, OMP_NUM_THREADS="1")
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    # tiny models: a second thread only adds synchronisation, which a busy 2-core machine turns into seconds an update
+    n = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(n)
+
+
 def _optimizer_steps(model: InfoNavA2C) -> set[int]:
     return {int(s["step"]) for s in model.policy.optimizer.state_dict()["state"].values()}
 
@@ -70,7 +84,9 @@ def test_a_signal_mid_update_then_resume_continues_the_same_run(tmp_path, sig):
     script = tmp_path / "train.py"
     script.write_text(SIGNAL_IN_UPDATE.format(sig=sig))
     args = ["train", "--env", ENV, "--config", str(config), "--out", str(out), "--no-progress", "--eval-freq", "0"]
-    proc = subprocess.run([sys.executable, str(script), *args], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, str(script), *args], cwd=tmp_path, capture_output=True, text=True, timeout=300, env=SUB_ENV
+    )
     assert proc.returncode == 130, proc.stderr
     assert f"{sig}: training stops after the current update" in proc.stderr and "Traceback" not in proc.stderr
     assert f"Resume with: sb3-infonav train --resume {out}" in proc.stdout
@@ -86,6 +102,7 @@ def test_a_signal_mid_update_then_resume_continues_the_same_run(tmp_path, sig):
         capture_output=True,
         text=True,
         timeout=300,
+        env=SUB_ENV,
     )
     assert resumed.returncode == 0, resumed.stderr
     final = InfoNavA2C.load(out / "final_model.zip")
@@ -146,7 +163,7 @@ TINY_DEFINITION = {
 
 def _env(tmp_path: Path) -> dict[str, str]:
     (tmp_path / "tiny.json").write_text(json.dumps(TINY_DEFINITION))
-    return dict(os.environ, SB3_INFONAV_DATA=str(tmp_path / "data"), **{DEFINITION_ENV: str(tmp_path / "tiny.json")})
+    return dict(SUB_ENV, SB3_INFONAV_DATA=str(tmp_path / "data"), **{DEFINITION_ENV: str(tmp_path / "tiny.json")})
 
 
 def _generate(tmp_path: Path, out: Path, *extra: str) -> subprocess.Popen[str]:

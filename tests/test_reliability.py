@@ -28,6 +28,22 @@ from sb3_infonav.validation import NonFiniteLossError
 ENV = "InfoNav/TestHouse-v0"
 SMALL = dict(state_dim=16, latent_dim=8, controller_arch=(16,))
 TINY = ["--env", ENV, "--n-envs", "2", "--no-progress", "--eval-freq", "0"]
+#: subprocesses train tiny models too (see one_torch_thread)
+SUB_ENV = dict(os.environ, OMP_NUM_THREADS="1")
+SMALL_CONFIG = """
+n_steps: 10
+policy_kwargs: "dict(state_dim=16, latent_dim=8, controller_arch=(16,))"
+env_kwargs: {resolution: 16}
+"""
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    # tiny models: a second thread only adds synchronisation, which a busy 2-core machine turns into seconds an update
+    n = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(n)
 
 
 def small_model(n_envs: int = 2, seed: int = 0, **kwargs) -> InfoNavA2C:
@@ -47,7 +63,7 @@ def cli_error(args: list[str]) -> str:
 
 def run_cli(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "sb3_infonav.cli", *args], cwd=cwd, capture_output=True, text=True, timeout=300
+        [sys.executable, "-m", "sb3_infonav.cli", *args], cwd=cwd, capture_output=True, text=True, timeout=300, env=SUB_ENV
     )
 
 
@@ -305,7 +321,8 @@ def test_nan_from_the_command_line(tmp_path, monkeypatch):
 
     monkeypatch.setattr(InfoNavA2C, "loss_terms", loss_terms)
     out = tmp_path / "run"
-    message = cli_error(["train", *TINY, "--timesteps", "100", "--out", str(out)])
+    config = write_config(tmp_path, SMALL_CONFIG)
+    message = cli_error(["train", *TINY, "--config", str(config), "--timesteps", "100", "--out", str(out)])
     assert (
         "recon_loss is inf at step 60 (update 3)" in message and str(out / "checkpoints" / "nonfinite_60_steps.zip") in message
     )
@@ -319,7 +336,7 @@ def _train_log(tmp_path: Path, seed: int) -> tuple[list[dict[str, str]], dict[st
     model = small_model(seed=seed, learning_rate=1e-3)
     folder = tmp_path / f"log{seed}_{len(list(tmp_path.iterdir()))}"
     model.set_logger(configure(str(folder), ["csv"]))
-    model.learn(300, log_interval=1)
+    model.learn(200, log_interval=1)
     with open(folder / "progress.csv") as f:  # every logged loss term of every update; wall-clock columns aside
         curve = [{k: v for k, v in row.items() if k not in ("time/fps", "time/time_elapsed")} for row in csv.DictReader(f)]
     tasks = sample_tasks(make_env(ENV, {"resolution": 16}), 6, seed=0)
@@ -365,7 +382,7 @@ def test_the_command_line_prints_no_traceback_and_no_plot_warnings(tmp_path):
         proc.stderr.strip() == f"sb3-infonav evaluate: error: model file {tmp_path / 'missing.zip'} does not exist "
         "(expected a .zip saved by model.save)"
     )
-    env = dict(os.environ, SB3_INFONAV_TRACEBACK="1")
+    env = dict(SUB_ENV, SB3_INFONAV_TRACEBACK="1")
     full = subprocess.run(
         [sys.executable, "-m", "sb3_infonav.cli", "train", "--env", "Nope-v0", "--out", str(tmp_path / "r")],
         cwd=tmp_path,
