@@ -3,6 +3,7 @@
 from pathlib import Path
 
 from sb3_infonav.envs import GraphNavEnv, register_envs
+from sb3_infonav.export import export_policy, load_policy
 from sb3_infonav.infonav_a2c import InfoNavA2C
 from sb3_infonav.policies import InfoNavPolicy, TDA3CPolicy
 from sb3_infonav.scenes.tasks import NavTask
@@ -11,4 +12,13 @@ __version__ = (Path(__file__).parent / "version.txt").read_text().strip()
 
 register_envs()
 
-__all__ = ["GraphNavEnv", "InfoNavA2C", "InfoNavPolicy", "NavTask", "TDA3CPolicy", "__version__"]
+__all__ = [
+    "GraphNavEnv",
+    "InfoNavA2C",
+    "InfoNavPolicy",
+    "NavTask",
+    "TDA3CPolicy",
+    "__version__",
+    "export_policy",
+    "load_policy",
+]

@@ -188,24 +188,81 @@ class RandomPolicy(EvalPolicy):
 class ModelPolicy(EvalPolicy):
     """A trained SB3 model, through ``model.predict`` (recurrent policies get their state and ``episode_start``).
 
+    Each env is predicted on its own, and sampled actions draw from a torch generator seeded by (seed, task index),
+    so that the episodes of a task list do not depend on how many envs share a batch (``--n-envs``): a batch of one
+    gives the same floats whatever the other envs hold, and no episode consumes another's random numbers.
+
     :param model: an SB3 algorithm (InfoNavA2C, A2C, PPO, RecurrentPPO, ...)
     :param deterministic: take the most likely action instead of sampling
     :param label: row name
+    :param seed: base seed of the sampled actions
     """
 
-    def __init__(self, model: Any, deterministic: bool = False, label: str = "model") -> None:
-        self.model, self.deterministic, self.label = model, deterministic, label
+    def __init__(self, model: Any, deterministic: bool = False, label: str = "model", seed: int = 0) -> None:
+        self.model, self.deterministic, self.label, self.seed = model, deterministic, label, int(seed)
         self._state: Any = None
+        self._rng_states: dict[int, Any] = {}
 
     def reset(self) -> None:
         self._state = None  # a recurrent state left by an earlier evaluation
+        self._rng_states.clear()
+
+    def _cuda(self) -> list[Any]:
+        device = getattr(self.model, "device", None)
+        return [device] if device is not None and getattr(device, "type", "") == "cuda" else []
+
+    def start_episode(self, env_index: int, task_index: int) -> None:
+        if self.deterministic:
+            return
+        import torch
+
+        seed = int(np.random.SeedSequence([self.seed, task_index]).generate_state(1)[0])
+        with torch.random.fork_rng(devices=self._cuda()):
+            torch.manual_seed(seed)
+            self._rng_states[env_index] = (torch.get_rng_state(), [torch.cuda.get_rng_state(d) for d in self._cuda()])
+
+    def _predict_one(self, obs: Any, state: Any, episode_start: np.ndarray) -> tuple[np.ndarray, Any]:
+        # non-recurrent policies ignore state and episode_start and hand the state back unchanged
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=self.deterministic)
 
     def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
-        # non-recurrent policies ignore state and episode_start and hand the state back unchanged
-        actions, self._state = self.model.predict(
-            obs, state=self._state, episode_start=episode_starts, deterministic=self.deterministic
-        )
-        return np.asarray(actions, dtype=np.int64).reshape(-1)
+        import torch
+
+        n = len(episode_starts)
+        actions = np.empty(n, dtype=np.int64)
+        states = []
+        for i in range(n):
+            obs_i = {k: v[i : i + 1] for k, v in obs.items()} if isinstance(obs, dict) else obs[i : i + 1]
+            state_i = None if self._state is None else _state_of(self._state, i)
+            if self.deterministic or i not in self._rng_states:
+                action, state = self._predict_one(obs_i, state_i, episode_starts[i : i + 1])
+            else:
+                cpu, cuda = self._rng_states[i]
+                with torch.random.fork_rng(devices=self._cuda()):
+                    torch.set_rng_state(cpu)
+                    for d, st in zip(self._cuda(), cuda):
+                        torch.cuda.set_rng_state(st, d)
+                    action, state = self._predict_one(obs_i, state_i, episode_starts[i : i + 1])
+                    self._rng_states[i] = (torch.get_rng_state(), [torch.cuda.get_rng_state(d) for d in self._cuda()])
+            actions[i] = int(np.asarray(action).reshape(-1)[0])
+            states.append(state)
+        if states and states[0] is not None:
+            self._state = _join_states(states)
+        return actions
+
+
+def _state_of(state: Any, i: int) -> Any:
+    """Env ``i``'s part of a recurrent state: sb3-contrib's tuple of (n_layers, n_envs, hidden) arrays, or one
+    array with the envs first."""
+    if isinstance(state, tuple):
+        return tuple(s[:, i : i + 1] for s in state)
+    return state[i : i + 1]
+
+
+def _join_states(states: list[Any]) -> Any:
+    if isinstance(states[0], tuple):
+        return tuple(np.concatenate([s[k] for s in states], axis=1) for k in range(len(states[0])))
+    return np.concatenate(states, axis=0)
 
 
 #: --algo name -> (module, class)
@@ -263,13 +320,9 @@ def load_model(path: str | os.PathLike[str], algo: str = "auto", device: str = "
     """
     import importlib
 
-    p = Path(path)
-    if not p.is_file() and p.with_suffix(".zip").is_file():
-        p = p.with_suffix(".zip")
-    if not p.is_file():
-        raise FileNotFoundError(f"model file {path} does not exist (expected a .zip saved by model.save)")
-    if not zipfile.is_zipfile(p):
-        raise ValueError(f"model file {p} is not a zip archive saved by an SB3 model")
+    from sb3_infonav.validation import read_model_file
+
+    p, _, _ = read_model_file(path)  # missing, truncated, damaged, or not a model: one message, before unpickling
     key = resolve_algo(p, algo)
     module, name = ALGOS[key]
     try:
@@ -277,6 +330,8 @@ def load_model(path: str | os.PathLike[str], algo: str = "auto", device: str = "
     except ImportError as e:
         extra = " (pip install sb3-contrib)" if module == "sb3_contrib" else ""
         raise ImportError(f"--algo {key} needs {module}.{name}, which cannot be imported: {e}{extra}") from None
+    if key == "infonav_a2c":
+        return cls.load(p, device=device)  # its load() names what does not fit (validation.check_model_file)
     try:
         return cls.load(p, device=device)
     except (RuntimeError, KeyError, ValueError) as e:

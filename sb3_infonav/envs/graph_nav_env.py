@@ -26,6 +26,14 @@ NO_ACTION = len(ACTIONS)  # prev_action at the first step of an episode
 MAX_STEPS = 100
 
 
+def check_resolution(resolution: Any) -> None:
+    """Raise ValueError unless ``resolution`` is None or a positive integer (an image side in pixels)."""
+    if resolution is not None and (
+        isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) or resolution < 1
+    ):
+        raise ValueError(f"resolution must be a positive integer (the image side in pixels), got {resolution!r}")
+
+
 class _SceneRuntime:
     """What a step needs from one scene, as Python lists (indexing a list by int beats a numpy scalar lookup)."""
 
@@ -116,6 +124,7 @@ class GraphNavEnv(gym.Env):
             raise ValueError(f"target_mode must be 'image' or 'label', got {target_mode!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        check_resolution(resolution)
         loaded = [s if isinstance(s, SceneGraph) else SceneGraph.load(s) for s in scenes]
         chosen = [s for s in loaded if split is None or s.split in (None, split)]
         if not chosen:
@@ -144,9 +153,23 @@ class GraphNavEnv(gym.Env):
                     f"scenes: {self.scene_names}"
                 )
         else:
-            for t in self.task_list:
+            for i, t in enumerate(self.task_list):
                 if t.scene not in self._runtimes:
-                    raise ValueError(f"task {t} names scene {t.scene!r}, which this env does not have ({self.scene_names})")
+                    raise ValueError(f"task {i} names scene {t.scene!r}, which this env does not have ({self.scene_names})")
+                scene = self._runtimes[t.scene].scene
+                for what, state in (("start", t.start), ("target_view", t.target_view)):
+                    if not 0 <= state < scene.num_states:
+                        raise ValueError(f"task {i}: {what} {state} is not a state of {t.scene!r} (0..{scene.num_states - 1})")
+                names = {o.id: o.name for o in scene.objects}
+                if t.goal_object not in names:
+                    raise ValueError(
+                        f"task {i}: scene {t.scene!r} has no object with id {t.goal_object} "
+                        f"(its objects: {sorted(names)[:20]})"
+                    )
+                if t.goal_class and t.goal_class != names[t.goal_object]:
+                    raise ValueError(
+                        f"task {i}: object {t.goal_object} of {t.scene!r} is a {names[t.goal_object]}, not a {t.goal_class}"
+                    )
         self._task_index = 0
 
         img = next(iter(self._runtimes.values())).images

@@ -94,8 +94,10 @@ def load_tasks(
             raise FileNotFoundError(f"task list {path} does not exist")
         try:
             data = json.loads(path.read_text())
-        except json.JSONDecodeError as e:
-            raise ValueError(f"task list {path} is not valid JSON: {e}") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise ValueError(
+                f'task list {path} is not valid JSON ({e}); expected a list of tasks or {{"tasks": [...]}}'
+            ) from None
         tasks = data["tasks"] if isinstance(data, dict) and "tasks" in data else data
         if not isinstance(tasks, list):
             raise ValueError(f'task list {path} must hold a list of tasks or {{"tasks": [...]}}')
