@@ -19,7 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_infonav.scenes.oracle import GoalField, SceneOracle
-from sb3_infonav.scenes.scene_graph import ACTIONS, STOP, SceneGraph
+from sb3_infonav.scenes.scene_graph import ACTIONS, IMAGE_GOAL, STOP, SceneGraph
 from sb3_infonav.scenes.tasks import NavTask, load_tasks
 
 NO_ACTION = len(ACTIONS)  # prev_action at the first step of an episode
@@ -160,6 +160,8 @@ class GraphNavEnv(gym.Env):
                 for what, state in (("start", t.start), ("target_view", t.target_view)):
                     if not 0 <= state < scene.num_states:
                         raise ValueError(f"task {i}: {what} {state} is not a state of {t.scene!r} (0..{scene.num_states - 1})")
+                if t.goal_object == IMAGE_GOAL:  # the target view's place is the goal, not an object
+                    continue
                 names = {o.id: o.name for o in scene.objects}
                 if t.goal_object not in names:
                     raise ValueError(
