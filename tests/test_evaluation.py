@@ -349,6 +349,20 @@ def test_cli_oracle_writes_json_pngs_and_video(tmp_path, capsys):
     assert json.loads((again / "metrics.json").read_text())["episodes"] == doc["episodes"]
 
 
+def test_cli_split_all_opens_every_scene(tmp_path, monkeypatch):
+    from sb3_infonav import evaluation as ev
+
+    seen = []
+    real = ev.make_env
+    monkeypatch.setattr(ev, "make_env", lambda env_id, kwargs: seen.append(dict(kwargs)) or real(env_id, kwargs))
+    args = ["evaluate", "--policy", "oracle", "--env", ENV, "--targets", "all", "--episodes", "2", "--maps", "0"]
+    assert main([*args, "--split", "all", "--out", str(tmp_path / "all")]) == 0
+    assert seen and all(kw["split"] is None for kw in seen)
+    seen.clear()
+    assert main([*args, "--split", "val", "--out", str(tmp_path / "val")]) == 0
+    assert seen and all(kw["split"] == "val" for kw in seen)
+
+
 def test_cli_random_has_failures_on_the_map(tmp_path):
     out = tmp_path / "eval"
     main(

@@ -56,7 +56,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("model", nargs="?", help="the saved model (.zip); not needed with --policy oracle|random")
     p.add_argument("--env", default=DEFAULT_ENV, help=f"env id (default {DEFAULT_ENV})")
-    p.add_argument("--split", default="test", help="scene split: train | val | test (default test)")
+    p.add_argument(
+        "--split",
+        default="test",
+        help="scene split: train | val | test (default test), or all: every scene, as the authors' AI2-THOR lists "
+        "span val and test scenes",
+    )
     p.add_argument("--targets", default="known", choices=("known", "novel", "all"), help="goal classes (default known)")
     p.add_argument(
         "--episodes",
@@ -188,7 +193,8 @@ def run(args: argparse.Namespace) -> int:
         except (FileNotFoundError, ValueError, ImportError) as e:
             raise _fail(str(e)) from None
         resolution = resolution or ev.model_resolution(model)
-    env_kwargs: dict[str, Any] = {**extra, "split": args.split, "targets": args.targets}
+    split = None if args.split == "all" else args.split  # GraphNavEnv keeps every scene with split=None
+    env_kwargs: dict[str, Any] = {**extra, "split": split, "targets": args.targets}
     if resolution is not None:
         env_kwargs["resolution"] = resolution
     try:
