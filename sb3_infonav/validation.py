@@ -152,11 +152,12 @@ def check_hyperparams(
     :param algo_cls: its class
     :param source: the file and section, for the message (``"zoo_configs/x.yml [InfoNav/SynthHouse-v0]"``)
     :param algos: the other algorithms by name, to tell a key meant for one of them
-    :param extra_keys: keys the caller reads itself (besides rl_zoo3's)
-    :param zoo: the section goes to rl_zoo3, which also takes ``lin_<x>`` schedules
+    :param extra_keys: keys the caller reads itself (besides rl_zoo3's when ``zoo``)
+    :param zoo: the section goes to rl_zoo3, which reads its own keys and also takes ``lin_<x>`` schedules
     """
     params = constructor_parameters(algo_cls)
-    allowed = set(RL_ZOO_KEYS) | set(extra_keys)
+    # a key nobody reads would reach the algorithm's constructor as an unexpected keyword
+    allowed = (set(RL_ZOO_KEYS) if zoo else set()) | set(extra_keys)
     for key, value in hyperparams.items():
         if key in allowed:
             continue

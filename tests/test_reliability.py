@@ -104,6 +104,8 @@ def test_predict_names_a_wrong_observation():
     "body, expected",
     [
         ("n_stepz: 10", r"unknown key 'n_stepz' \(did you mean 'n_steps'\?\)"),
+        # an rl-zoo key that `sb3-infonav train` does not read
+        ("frame_stack: 4", r"unknown key 'frame_stack'"),
         ("learning_rate: fast", r"learning_rate must be a number, got 'fast' \(str\)"),
         ("use_rms_prop: 1", "use_rms_prop must be true or false, got 1"),
         (
