@@ -114,6 +114,34 @@ def test_a_signal_mid_update_then_resume_continues_the_same_run(tmp_path, sig):
     assert final.policy.state_dim == 16 and type(final.policy.optimizer).__name__ == "Adam"  # use_rms_prop: false
 
 
+def test_a_killed_run_resumes_from_its_newest_checkpoint(tmp_path):
+    # SIGKILL (a lost machine) leaves no final_model.zip: the run continues from checkpoints/, not from step 0
+    config, out = tmp_path / "c.yml", tmp_path / "run"
+    config.write_text(CONFIG)
+    train = [sys.executable, "-m", "sb3_infonav.cli", "train", "--no-progress"]
+    args = ["--env", ENV, "--config", str(config), "--out", str(out), "--eval-freq", "0", "--checkpoint-freq", "40"]
+    first = subprocess.run([*train, *args], cwd=tmp_path, capture_output=True, text=True, timeout=300, env=SUB_ENV)
+    assert first.returncode == 0, first.stderr
+    (out / "final_model.zip").unlink()
+    newest = max(out.glob("checkpoints/model_*_steps.zip"), key=lambda f: int(f.name.split("_")[1]))
+    assert newest.name == "model_200_steps.zip"
+    resumed = subprocess.run(
+        [*train, "--resume", str(out), "--timesteps", "240"], cwd=tmp_path, capture_output=True, text=True, timeout=300, env=SUB_ENV
+    )
+    assert resumed.returncode == 0, resumed.stderr
+    assert "continuing from the checkpoint model_200_steps.zip" in resumed.stdout
+    assert InfoNavA2C.load(out / "final_model.zip").num_timesteps == 240
+
+
+def test_resume_without_a_model_names_what_it_looked_for(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.yml").write_text(yaml.safe_dump({"env": ENV}))
+    proc = subprocess.run(
+        [sys.executable, "-m", "sb3_infonav.cli", "train", "--resume", str(out)], capture_output=True, text=True, env=SUB_ENV
+    )
+    assert proc.returncode != 0 and "no final_model.zip and no checkpoints/model_*_steps.zip" in proc.stderr
+
 def test_the_curriculum_stage_survives_a_stop_and_resume(tmp_path):
     categories = ["kitchen", "living_room", "bedroom"]
     scenes = [make_test_scene(8, name=c, category=c) for c in categories]

@@ -244,6 +244,22 @@ def default_run_dir(env_id: str, algo: str) -> Path:
     return Path("runs") / f"{re.sub(r'[^A-Za-z0-9]+', '_', env_id).strip('_')}_{algo}_{stamp}"
 
 
+def resume_point(out: Path) -> Path:
+    """The model a run continues from: its final model, or the newest checkpoint of a run that was killed
+    before it could save one (a lost machine, SIGKILL). A checkpoint newer than the final model wins."""
+    candidates = [out / "final_model.zip"] if (out / "final_model.zip").is_file() else []
+    steps = re.compile(r"model_(\d+)_steps\.zip$")
+    checkpoints = [(int(m.group(1)), f) for f in (out / "checkpoints").glob("model_*_steps.zip") if (m := steps.search(f.name))]
+    if checkpoints:
+        candidates.append(max(checkpoints)[1])
+    if not candidates:
+        raise SystemExit(f"--resume {out}: no final_model.zip and no checkpoints/model_*_steps.zip to resume from")
+    saved = max(candidates, key=lambda f: f.stat().st_mtime)
+    if saved.name != "final_model.zip":
+        print(f"--resume {out}: continuing from the checkpoint {saved.name}")
+    return saved
+
+
 def train(args: argparse.Namespace) -> int:
     if args.resume:
         out = Path(args.resume)
@@ -253,9 +269,7 @@ def train(args: argparse.Namespace) -> int:
         run = yaml.safe_load(cfg.read_text())
         if args.timesteps is not None:
             run["n_timesteps"] = int(args.timesteps)
-        saved = out / "final_model.zip"
-        if not saved.is_file():
-            raise SystemExit(f"--resume {out}: no final_model.zip to resume from")
+        saved = resume_point(out)
         check_run(run)
         env = build_env(run)
         model = algo_class(run["algo"]).load(saved, env=env, device=run["device"], tensorboard_log=str(out / "tb"))
