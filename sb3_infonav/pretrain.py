@@ -320,9 +320,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--resolution", type=int, default=None, help="image side (default: the env's)")
     p.add_argument("--epochs", type=int, default=8)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument(
-        "--geometry-coef", type=float, default=0.0, help="weight of the distance and bearing of each visible class"
-    )
+    p.add_argument("--geometry-coef", type=float, default=0.0, help="weight of the distance and bearing of each visible class")
     p.add_argument(
         "--place-coef", type=float, default=0.0, help="weight of the same-place pair term (near vs far views of a goal)"
     )

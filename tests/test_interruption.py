@@ -126,7 +126,12 @@ def test_a_killed_run_resumes_from_its_newest_checkpoint(tmp_path):
     newest = max(out.glob("checkpoints/model_*_steps.zip"), key=lambda f: int(f.name.split("_")[1]))
     assert newest.name == "model_200_steps.zip"
     resumed = subprocess.run(
-        [*train, "--resume", str(out), "--timesteps", "240"], cwd=tmp_path, capture_output=True, text=True, timeout=300, env=SUB_ENV
+        [*train, "--resume", str(out), "--timesteps", "240"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=SUB_ENV,
     )
     assert resumed.returncode == 0, resumed.stderr
     assert "continuing from the checkpoint model_200_steps.zip" in resumed.stdout
@@ -141,6 +146,7 @@ def test_resume_without_a_model_names_what_it_looked_for(tmp_path):
         [sys.executable, "-m", "sb3_infonav.cli", "train", "--resume", str(out)], capture_output=True, text=True, env=SUB_ENV
     )
     assert proc.returncode != 0 and "no final_model.zip and no checkpoints/model_*_steps.zip" in proc.stderr
+
 
 def test_the_curriculum_stage_survives_a_stop_and_resume(tmp_path):
     categories = ["kitchen", "living_room", "bedroom"]

@@ -212,7 +212,8 @@ def test_an_authors_task_that_matches_no_state_is_named(savn):
 
 
 @pytest.mark.skipif(
-    not (DATA / "tasks" / "thor_cross_scene_testpath1.json").is_file(), reason=f"the authors' task lists not found under {DATA}"
+    not (DATA / "tasks" / "thor_cross_scene_testpath1.json").is_file(),
+    reason=f"the authors' task lists not found under {DATA}",
 )
 def test_the_published_thor_lists_are_read_and_checked(savn, tmp_path):
     # FloorPlan22's published poses are not states of this stand-in scene: the first entry is named

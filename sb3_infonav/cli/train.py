@@ -249,7 +249,9 @@ def resume_point(out: Path) -> Path:
     before it could save one (a lost machine, SIGKILL). A checkpoint newer than the final model wins."""
     candidates = [out / "final_model.zip"] if (out / "final_model.zip").is_file() else []
     steps = re.compile(r"model_(\d+)_steps\.zip$")
-    checkpoints = [(int(m.group(1)), f) for f in (out / "checkpoints").glob("model_*_steps.zip") if (m := steps.search(f.name))]
+    checkpoints = [
+        (int(m.group(1)), f) for f in (out / "checkpoints").glob("model_*_steps.zip") if (m := steps.search(f.name))
+    ]
     if checkpoints:
         candidates.append(max(checkpoints)[1])
     if not candidates:
