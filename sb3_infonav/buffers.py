@@ -140,3 +140,62 @@ def rollout_bytes_per_transition(buffer: Any) -> float:
         arrays = value.values() if isinstance(value, dict) else [value]
         total += sum(a.nbytes for a in arrays if isinstance(a, np.ndarray))
     return total / (buffer.buffer_size * buffer.n_envs)
+
+
+class LabelledReplaySamples(NamedTuple):
+    features: th.Tensor  # f's features of x_t, as InfoNavExtractor gives them
+    target_states: th.Tensor | None  # f(x^gt_{t+1}); None when the replay keeps none
+    oracle_actions: th.Tensor
+    oracle_shortest_actions: th.Tensor
+    goal_in_views: th.Tensor
+
+
+class LabelledReplay:
+    """The last ``size`` labelled transitions, kept as the states of a frozen f: the supervised terms (the cross-entropy
+    to the shortest actions, the reconstruction, the KL, goal visibility) read only the state and its oracle labels,
+    which do not depend on the policy that visited the state, so they stay valid off-policy (DAgger's aggregated data).
+
+    :param size: transitions kept (the oldest are overwritten)
+    :param feature_dim: size of the extractor's features
+    :param state_dim: size of f(x^gt_{t+1}); None keeps no reconstruction targets
+    :param device: where the arrays live (the policy's device)
+    """
+
+    def __init__(self, size: int, feature_dim: int, state_dim: int | None, device: th.device | str = "cpu") -> None:
+        if size < 1:
+            raise ValueError(f"a replay keeps at least one transition, got size={size}")
+        self.size, self.pos, self.full = int(size), 0, False
+        self.features = th.zeros((size, feature_dim), device=device)
+        self.target_states = None if state_dim is None else th.zeros((size, state_dim), device=device)
+        self.oracle_actions = th.full((size,), -1, dtype=th.long, device=device)
+        self.oracle_shortest_actions = th.zeros((size,), dtype=th.long, device=device)
+        self.goal_in_views = th.full((size,), -1, dtype=th.long, device=device)
+
+    def __len__(self) -> int:
+        return self.size if self.full else self.pos
+
+    def add(self, features: th.Tensor, target_states: th.Tensor | None, labels: InfoNavRolloutBufferSamples) -> None:
+        """Store a batch of transitions (a rollout): its features, f(x^gt_{t+1}) and the labels of ``labels``."""
+        n = len(features)
+        if n > self.size:
+            raise ValueError(f"a batch of {n} transitions does not fit a replay of {self.size}")
+        rows = th.arange(self.pos, self.pos + n, device=self.features.device) % self.size
+        self.features[rows] = features.detach()
+        if self.target_states is not None and target_states is not None:
+            self.target_states[rows] = target_states.detach()
+        self.oracle_actions[rows] = labels.oracle_actions.long()
+        self.oracle_shortest_actions[rows] = labels.oracle_shortest_actions.long()
+        self.goal_in_views[rows] = labels.goal_in_views.long()
+        self.full = self.full or self.pos + n >= self.size
+        self.pos = (self.pos + n) % self.size
+
+    def sample(self, batch_size: int) -> LabelledReplaySamples:
+        """``batch_size`` transitions drawn uniformly with replacement (torch's global generator, which SB3 seeds)."""
+        rows = th.randint(len(self), (batch_size,), device=self.features.device)
+        return LabelledReplaySamples(
+            self.features[rows],
+            None if self.target_states is None else self.target_states[rows],
+            self.oracle_actions[rows],
+            self.oracle_shortest_actions[rows],
+            self.goal_in_views[rows],
+        )

@@ -36,8 +36,14 @@ from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from torch.nn import functional as F
 
-from sb3_infonav.buffers import ORACLE_KEYS, InfoNavRolloutBuffer, InfoNavRolloutBufferSamples
-from sb3_infonav.policies import ABLATIONS, InfoNavPolicy, MultiInputPolicy, TDA3CPolicy
+from sb3_infonav.buffers import (
+    ORACLE_KEYS,
+    InfoNavRolloutBuffer,
+    InfoNavRolloutBufferSamples,
+    LabelledReplay,
+    LabelledReplaySamples,
+)
+from sb3_infonav.policies import ABLATIONS, InfoNavPolicy, LabelledEvaluation, MultiInputPolicy, TDA3CPolicy
 from sb3_infonav.torch_layers import gaussian_kl
 from sb3_infonav.validation import SAVE_FORMAT, NonFiniteLossError, check_model_file, read_model_file
 
@@ -120,6 +126,13 @@ class InfoNavA2C(A2C):
     :param detach_recon_target: stop the gradient at f(x^gt_{t+1}): the reconstruction trains the imagination to
         reach the state of the true next view rather than f to meet the generated state (which would also
         reward collapsing f). False lets the gradient into f through the target as well.
+    :param replay_size: labelled transitions kept for replay (0: none); see ``replay_steps``
+    :param replay_steps: after each rollout's update, this many more gradient steps of the supervised terms alone
+        (alpha E_1 + beta E_2 + gamma E_3 + visibility) on transitions drawn from the last ``replay_size``. Their
+        oracle labels do not depend on the policy that visited the state, so they stay valid off-policy; the value
+        and policy-gradient terms are not replayed. Needs a frozen f (``policy_kwargs=dict(freeze_encoder=True)``):
+        the replay keeps f's states, not the images
+    :param replay_batch_size: transitions per replayed gradient step
     :param max_grad_norm: gradient clipping
     :param rms_prop_eps: RMSprop epsilon
     :param use_rms_prop: RMSprop (alpha 0.99), as the paper; False uses Adam
@@ -157,6 +170,9 @@ class InfoNavA2C(A2C):
         grad_share_interval: int = 100,
         encoder_weights: Any = None,
         detach_recon_target: bool = True,
+        replay_size: int = 0,
+        replay_steps: int = 0,
+        replay_batch_size: int = 256,
         max_grad_norm: float = 0.5,
         rms_prop_eps: float = 1e-5,
         use_rms_prop: bool = True,
@@ -173,6 +189,19 @@ class InfoNavA2C(A2C):
         self.ce_target, self.loss_reduction, self.grad_share_interval = ce_target, loss_reduction, int(grad_share_interval)
         self.visibility_coef = visibility_coef
         self.detach_recon_target = detach_recon_target
+        if replay_steps < 0 or replay_size < 0 or replay_batch_size < 1:
+            raise ValueError(
+                f"replay_steps and replay_size must be >= 0 and replay_batch_size >= 1, "
+                f"got {replay_steps}, {replay_size}, {replay_batch_size}"
+            )
+        if replay_steps and not replay_size:
+            raise ValueError(f"replay_steps={replay_steps} needs replay_size > 0 (transitions kept to replay)")
+        self.replay_size, self.replay_steps, self.replay_batch_size = (
+            int(replay_size),
+            int(replay_steps),
+            int(replay_batch_size),
+        )
+        self.replay: LabelledReplay | None = None
         # saved with the model, so that a later version can tell a file it cannot read (validation.check_model_file)
         self.sb3_infonav_version, self.sb3_infonav_format = _package_version(), SAVE_FORMAT
         #: where the model is saved when a loss term turns NaN or inf (None: the logger's folder, else the working one)
@@ -245,7 +274,8 @@ class InfoNavA2C(A2C):
         return model
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "nonfinite_checkpoint_dir"]
+        # the replay is rebuilt empty on load: it refills within replay_size / batch transitions
+        return [*super()._excluded_save_params(), "nonfinite_checkpoint_dir", "replay"]
 
     @property
     def needs_oracle_labels(self) -> bool:
@@ -266,6 +296,15 @@ class InfoNavA2C(A2C):
                 "InfoNavA2C needs a policy with evaluate_labelled() (InfoNavPolicy, TDA3CPolicy), "
                 f"got {type(self.policy).__name__}"
             )
+        if self.replay_steps:
+            extractor = self.policy.features_extractor
+            if not getattr(extractor, "frozen", False):
+                raise ValueError(
+                    "replay_steps > 0 replays f's states, which a trained f would make stale: "
+                    "freeze f with policy_kwargs=dict(freeze_encoder=True) (after pretrain_encoder), or set replay_steps=0"
+                )
+            state_dim = extractor.state_dim if self.recon_coef else None
+            self.replay = LabelledReplay(self.replay_size, extractor.features_dim, state_dim, self.device)
 
     def collect_rollouts(
         self,
@@ -357,7 +396,6 @@ class InfoNavA2C(A2C):
         """
         actions = batch.actions.long().flatten()
         a_gt = batch.oracle_actions.long()
-        labelled = (a_gt >= 0).float()  # -1: the goal is unreachable from that state
         out = self.policy.evaluate_labelled(
             batch.observations,
             actions,
@@ -366,11 +404,32 @@ class InfoNavA2C(A2C):
             detach_target=self.detach_recon_target,
         )
         values = out.values.flatten()
+        supervised = self.supervised_terms(out, batch)
+
+        # L_v with the n-step returns of the rollout (gae_lambda = 1)
+        value_loss = F.mse_loss(batch.returns, values)
+        advantages = batch.advantages
+        if self.normalize_advantage:
+            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        policy_loss = -(advantages * out.log_prob).mean()
+        entropy_loss = -out.entropy.mean()
+        return LossTerms(value_loss=value_loss, policy_loss=policy_loss, entropy_loss=entropy_loss, **supervised)
+
+    def supervised_terms(
+        self, out: LabelledEvaluation, labels: InfoNavRolloutBufferSamples | LabelledReplaySamples
+    ) -> dict[str, th.Tensor]:
+        """The terms that read the oracle labels (E_1, E_2, E_3, goal visibility) and the oracle accuracy.
+
+        :param out: the policy's pass over the labelled states
+        :param labels: their ``oracle_actions``, ``oracle_shortest_actions`` and ``goal_in_views``
+        """
+        a_gt = labels.oracle_actions.long()
+        labelled = (a_gt >= 0).float()  # -1: the goal is unreachable from that state
 
         # E_1: predictive control, -log pi(A* | f(x_t), s_{t+1}, a_{t-1}) for the set A* of shortest first actions
         # (its lowest id alone with ce_target="oracle_action")
         log_pi = F.log_softmax(out.logits, dim=1)
-        shortest = (batch.oracle_shortest_actions.long().unsqueeze(1) >> th.arange(log_pi.shape[1], device=log_pi.device)) & 1
+        shortest = (labels.oracle_shortest_actions.long().unsqueeze(1) >> th.arange(log_pi.shape[1], device=log_pi.device)) & 1
         shortest = shortest.bool() & (labelled.unsqueeze(1) > 0)
         if self.ce_target == "shortest_actions":
             target = shortest | F.one_hot(a_gt.clamp(min=0), log_pi.shape[1]).bool()  # never an empty set where labelled
@@ -383,7 +442,7 @@ class InfoNavA2C(A2C):
         oracle_accuracy = _masked_mean(hit.float(), labelled).detach()
 
         reduce = (lambda x: x.mean(dim=1)) if self.loss_reduction == "mean" else (lambda x: x.sum(dim=1))
-        zero = values.new_zeros(())
+        zero = out.logits.new_zeros(())
         recon_loss = kl_loss = zero
         imagination = out.imagination
         if imagination is not None:
@@ -401,23 +460,23 @@ class InfoNavA2C(A2C):
         # auxiliary: is the goal visible in view k (bit k of goal_in_views; -1 where the env gives no label)
         visibility_loss = zero
         if out.goal_logits is not None:
-            known = batch.goal_in_views.long() >= 0
+            known = labels.goal_in_views.long() >= 0
             k = th.arange(out.goal_logits.shape[1], device=out.goal_logits.device)
-            visible = ((batch.goal_in_views.long().clamp(min=0).unsqueeze(1) >> k) & 1).float()
+            visible = ((labels.goal_in_views.long().clamp(min=0).unsqueeze(1) >> k) & 1).float()
             bce = F.binary_cross_entropy_with_logits(out.goal_logits, visible, reduction="none").mean(dim=1)
             visibility_loss = _masked_mean(bce, known.float())
+        return dict(
+            ce_loss=ce_loss,
+            recon_loss=recon_loss,
+            kl_loss=kl_loss,
+            visibility_loss=visibility_loss,
+            oracle_accuracy=oracle_accuracy,
+        )
 
-        # L_v with the n-step returns of the rollout (gae_lambda = 1)
-        value_loss = F.mse_loss(batch.returns, values)
-        advantages = batch.advantages
-        if self.normalize_advantage:
-            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-        policy_loss = -(advantages * out.log_prob).mean()
-        entropy_loss = -out.entropy.mean()
-        return LossTerms(ce_loss, recon_loss, kl_loss, value_loss, policy_loss, entropy_loss, oracle_accuracy, visibility_loss)
-
-    def weighted_terms(self, terms: LossTerms) -> dict[str, th.Tensor]:
-        """The terms of L that their weights switch on, each times its weight (the advantages cannot enter with pg_coef 0)."""
+    def weighted_terms(self, terms: LossTerms | dict[str, th.Tensor]) -> dict[str, th.Tensor]:
+        """The terms of L among ``terms`` (a :class:`LossTerms`, or some of them by name) that their weights switch
+        on, each times its weight (the advantages cannot enter with pg_coef 0)."""
+        terms = terms if isinstance(terms, dict) else vars(terms)
         weights = {
             "ce_loss": self.ce_coef,
             "recon_loss": self.recon_coef,
@@ -427,18 +486,32 @@ class InfoNavA2C(A2C):
             "entropy_loss": self.ent_coef,
             "visibility_loss": self.visibility_coef,
         }
-        return {name: w * getattr(terms, name) for name, w in weights.items() if w}
+        return {name: w * terms[name] for name, w in weights.items() if w and name in terms}
 
     def gradient_step(self, batch: InfoNavRolloutBufferSamples) -> tuple[LossTerms, th.Tensor]:
         """One optimizer step of L = alpha E_1 + beta E_2 + gamma E_3 + omega L_v (+ pg, entropy) on ``batch``."""
         terms = self.loss_terms(batch)
         weighted = self.weighted_terms(terms)
+        if self.grad_share_interval and self._n_updates % self.grad_share_interval == 0:
+            self._log_grad_shares(weighted)
+        return terms, self._optimize(weighted)
+
+    def replay_step(self) -> dict[str, th.Tensor]:
+        """One gradient step of the supervised terms on ``replay_batch_size`` replayed transitions."""
+        assert self.replay is not None
+        sample = self.replay.sample(self.replay_batch_size)
+        a_gt = sample.oracle_actions
+        out = self.policy.evaluate_features(sample.features, a_gt.clamp(min=0), a_gt, sample.target_states)
+        terms = self.supervised_terms(out, sample)
+        self._optimize(self.weighted_terms(terms))
+        return terms
+
+    def _optimize(self, weighted: dict[str, th.Tensor]) -> th.Tensor:
+        """Sum the weighted terms, and take one clipped optimizer step on the sum (stopping on a non-finite one)."""
         loss = th.stack(list(weighted.values())).sum()
         if not th.isfinite(loss):
             name = next((n for n, t in weighted.items() if not th.isfinite(t)), "loss")
             self._stop_nonfinite(name, weighted.get(name, loss).item())
-        if self.grad_share_interval and self._n_updates % self.grad_share_interval == 0:
-            self._log_grad_shares(weighted)
         self.policy.optimizer.zero_grad()
         loss.backward()
         grad_norm = th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
@@ -446,7 +519,7 @@ class InfoNavA2C(A2C):
             self.policy.optimizer.zero_grad()
             self._stop_nonfinite("gradient", grad_norm.item())
         self.policy.optimizer.step()
-        return terms, loss
+        return loss
 
     def _stop_nonfinite(self, term: str, value: float) -> None:
         """Save the model as it is before this update (still finite) and stop training, naming the step and the term."""
@@ -482,6 +555,8 @@ class InfoNavA2C(A2C):
 
         for batch in self.rollout_buffer.get(batch_size=None):
             terms, loss = self.gradient_step(batch)
+        if self.replay is not None:
+            self._replay(batch)
 
         self._n_updates += 1
         explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
@@ -490,6 +565,21 @@ class InfoNavA2C(A2C):
         self.logger.record("train/loss", loss.item())
         for name in LossTerms.__dataclass_fields__:
             self.logger.record(f"train/{name}", getattr(terms, name).item())
+
+    def _replay(self, batch: InfoNavRolloutBufferSamples) -> None:
+        """Keep the rollout's labelled states (f is frozen: its states come from the cache), then replay."""
+        assert self.replay is not None
+        with th.no_grad():
+            features, target_states = self.policy.encode_labelled(
+                batch.observations, batch.oracle_next_views if self.recon_coef else None
+            )
+        self.replay.add(features, target_states, batch)
+        if len(self.replay) < self.replay_batch_size:
+            return
+        for _ in range(self.replay_steps):
+            terms = self.replay_step()
+        self.logger.record("train/replay_ce_loss", terms["ce_loss"].item())
+        self.logger.record("train/replay_oracle_accuracy", terms["oracle_accuracy"].item())
 
 
 def _package_version() -> str:

@@ -124,6 +124,52 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         check_observation(observation, self.observation_space)
         return super().predict(observation, state, episode_start, deterministic)
 
+    def encode_labelled(
+        self, obs: PyTorchObs, oracle_next_views: th.Tensor | None = None
+    ) -> tuple[th.Tensor, th.Tensor | None]:
+        """The features of a stored batch and, from the same pass of f, f(x^gt_{t+1}) (None without next views).
+
+        :param obs: observations as stored in the rollout buffer
+        :param oracle_next_views: x^gt_{t+1} stored like ``view_0`` (uint8, channel-first), or None
+        """
+        extra = None if oracle_next_views is None else self._preprocess_image(oracle_next_views)
+        return self.features_extractor.encode(self.preprocess(obs), extra)  # type: ignore[arg-type]
+
+    def evaluate_labelled(
+        self,
+        obs: PyTorchObs,
+        actions: th.Tensor,
+        oracle_actions: th.Tensor,
+        oracle_next_views: th.Tensor | None = None,
+        detach_target: bool = True,
+    ) -> LabelledEvaluation:
+        """The training pass: f runs once over the views, the target and the oracle next views together, then
+        :meth:`evaluate_features`.
+
+        :param obs: observations as stored in the rollout buffer
+        :param actions: actions taken (long, shape (N,))
+        :param oracle_actions: a^gt_t (long, -1 where the oracle has none)
+        :param oracle_next_views: x^gt_{t+1} stored like ``view_0`` (uint8, channel-first); None skips f(x^gt_{t+1})
+        :param detach_target: stop the gradient at f(x^gt_{t+1}), so that the reconstruction moves s_{t+1}
+            towards the state of the true next view and not f towards the generated state
+        """
+        features, target_state = self.encode_labelled(obs, oracle_next_views)
+        if target_state is not None and detach_target:
+            target_state = target_state.detach()
+        return self.evaluate_features(features, actions, oracle_actions, target_state)
+
+    def evaluate_features(
+        self, features: th.Tensor, actions: th.Tensor, oracle_actions: th.Tensor, target_state: th.Tensor | None = None
+    ) -> LabelledEvaluation:
+        """Everything of :meth:`evaluate_labelled` after f, from features f already gave (a replayed transition's).
+
+        :param features: :class:`~sb3_infonav.torch_layers.InfoNavExtractor` features
+        :param actions: actions taken (long, shape (N,))
+        :param oracle_actions: a^gt_t (long, -1 where the oracle has none)
+        :param target_state: f(x^gt_{t+1}), or None
+        """
+        raise NotImplementedError
+
     def _preprocess_image(self, images: th.Tensor) -> th.Tensor:
         """An image batch stored like the observations (uint8, channel-first) as f reads it."""
         if self.features_extractor.reads_uint8:
@@ -253,30 +299,10 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         latent = self.mlp_extractor.forward_actor(self.extract_features(observation), deterministic=deterministic)
         return self._get_action_dist_from_latent(latent).get_actions(deterministic=deterministic)
 
-    def evaluate_labelled(
-        self,
-        obs: PyTorchObs,
-        actions: th.Tensor,
-        oracle_actions: th.Tensor,
-        oracle_next_views: th.Tensor | None = None,
-        detach_target: bool = True,
+    def evaluate_features(
+        self, features: th.Tensor, actions: th.Tensor, oracle_actions: th.Tensor, target_state: th.Tensor | None = None
     ) -> LabelledEvaluation:
-        """The training pass: values, log-probabilities, logits, the imagination with the prior, and f(x^gt_{t+1}).
-
-        f runs once over the views, the target and the oracle next views together.
-
-        :param obs: observations as stored in the rollout buffer
-        :param actions: actions taken (long, shape (N,))
-        :param oracle_actions: a^gt_t (long, -1 where the oracle has none)
-        :param oracle_next_views: x^gt_{t+1} stored like ``view_0`` (uint8, channel-first); None skips f(x^gt_{t+1})
-        :param detach_target: stop the gradient at f(x^gt_{t+1}), so that the reconstruction moves s_{t+1}
-            towards the state of the true next view and not f towards the generated state
-        """
-        preprocessed = self.preprocess(obs)
-        extra = None if oracle_next_views is None else self._preprocess_image(oracle_next_views)
-        features, target_state = self.features_extractor.encode(preprocessed, extra)  # type: ignore[arg-type]
-        if target_state is not None and detach_target:
-            target_state = target_state.detach()
+        """Values, log-probabilities, logits and the imagination with the prior (see :meth:`evaluate_labelled`)."""
         imagination = self.mlp_extractor.imagine(features, oracle_actions=oracle_actions)
         values, log_prob, entropy, logits = self._evaluate(imagination.latent, actions)
         return LabelledEvaluation(values, log_prob, entropy, logits, imagination, target_state, imagination.goal_logits)
@@ -339,23 +365,12 @@ class TDA3CPolicy(_SharedEncoderPolicy):
         data.update(n_views=self.n_views)
         return data
 
-    def evaluate_labelled(
-        self,
-        obs: PyTorchObs,
-        actions: th.Tensor,
-        oracle_actions: th.Tensor,
-        oracle_next_views: th.Tensor | None = None,
-        detach_target: bool = True,
+    def evaluate_features(
+        self, features: th.Tensor, actions: th.Tensor, oracle_actions: th.Tensor, target_state: th.Tensor | None = None
     ) -> LabelledEvaluation:
-        """Values, log-probabilities and logits of a labelled batch (no imagination: the oracle next view is unused).
-
-        :param obs: observations as stored in the rollout buffer
-        :param actions: actions taken (long, shape (N,))
-        :param oracle_actions: unused (the cross-entropy reads the logits)
-        :param oracle_next_views: unused
-        :param detach_target: unused
-        """
-        latent, goal_logits = self.mlp_extractor.forward_labelled(self.extract_features(obs))  # type: ignore[arg-type]
+        """Values, log-probabilities and logits of a labelled batch (no imagination: a^gt_t and f(x^gt_{t+1}) are
+        unused; the cross-entropy reads the logits)."""
+        latent, goal_logits = self.mlp_extractor.forward_labelled(features)
         return LabelledEvaluation(*self._evaluate(latent, actions), goal_logits=goal_logits)
 
 

@@ -1,0 +1,107 @@
+"""Replay of labelled transitions (InfoNavA2C replay_size / replay_steps): what it keeps, what it trains, and
+what it refuses."""
+
+import pytest
+import torch as th
+from cue_env import SMALL_POLICY, SMALL_TDA3C, CueEnv
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_infonav import InfoNavA2C
+from sb3_infonav.buffers import LabelledReplay
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    n = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(n)
+
+
+def make_model(policy="MultiInputPolicy", freeze=True, **kwargs):
+    env = make_vec_env(CueEnv, n_envs=2, seed=0)
+    small = SMALL_TDA3C if policy == "TDA3CPolicy" else SMALL_POLICY
+    policy_kwargs = {**small, "freeze_encoder": freeze}
+    return InfoNavA2C(policy, env, n_steps=8, seed=0, device="cpu", use_rms_prop=False, policy_kwargs=policy_kwargs, **kwargs)
+
+
+def test_replay_needs_a_frozen_f():
+    with pytest.raises(ValueError, match="freeze_encoder=True"):
+        make_model(freeze=False, replay_size=64, replay_steps=1)
+    with pytest.raises(ValueError, match="needs replay_size > 0"):
+        make_model(replay_steps=2)
+
+
+def test_the_replay_is_a_ring_of_the_latest_transitions():
+    replay = LabelledReplay(5, feature_dim=2, state_dim=None)
+
+    class Labels:
+        def __init__(self, ids):
+            self.oracle_actions = th.tensor(ids)
+            self.oracle_shortest_actions = th.tensor(ids) * 0 + 1
+            self.goal_in_views = th.tensor(ids) * 0 - 1
+
+    replay.add(th.tensor([[0.0, 0], [1, 1], [2, 2]]), None, Labels([0, 1, 2]))
+    assert len(replay) == 3
+    replay.add(th.tensor([[3.0, 3], [4, 4], [5, 5]]), None, Labels([3, 4, 5]))
+    assert len(replay) == 5 and replay.pos == 1
+    # the oldest (id 0) was overwritten by id 5; each row keeps its own labels
+    assert sorted(replay.oracle_actions.tolist()) == [1, 2, 3, 4, 5]
+    assert th.equal(replay.features[:, 0].long(), replay.oracle_actions)
+    sample = replay.sample(50)
+    assert th.equal(sample.features[:, 0].long(), sample.oracle_actions) and sample.target_states is None
+    with pytest.raises(ValueError, match="does not fit"):
+        replay.add(th.zeros(6, 2), None, Labels([0] * 6))
+
+
+@pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
+def test_replayed_transitions_are_the_rollouts_states_and_labels(policy):
+    model = make_model(policy, replay_size=1000, replay_steps=3, replay_batch_size=16)
+    model.learn(3 * 16)  # 3 rollouts of 2 envs x 8 steps
+    replay = model.replay
+    assert len(replay) == 48 and not replay.full
+    # the last rollout's states are the extractor's features of its observations, bit for bit, with their labels
+    # (the rollout buffer hands its transitions out in a new random order each time: compare them as sets)
+    batch = next(model.rollout_buffer.get(batch_size=None))
+    with th.no_grad():
+        features, target_states = model.policy.encode_labelled(batch.observations, batch.oracle_next_views)
+
+    def rows(*columns):
+        return sorted(tuple(th.cat([c.reshape(len(c), -1).float() for c in columns], dim=1)[i].tolist()) for i in range(16))
+
+    kept = [replay.features[32:48], replay.oracle_actions[32:48], replay.oracle_shortest_actions[32:48]]
+    given = [features, batch.oracle_actions, batch.oracle_shortest_actions]
+    if policy == "MultiInputPolicy":
+        kept.append(replay.target_states[32:48])
+        given.append(target_states)
+    assert rows(*kept) == rows(*given)
+    # each rollout (all three hold >= replay_batch_size transitions) takes 1 + replay_steps optimizer steps; the value
+    # head takes only the on-policy one (returns are not valid off-policy)
+    opt = model.policy.optimizer
+    steps = {name: int(opt.state[p]["step"]) for name, p in model.policy.named_parameters() if p in opt.state}
+    assert {n: s for n, s in steps.items() if n.startswith("value_net")} == {"value_net.weight": 3, "value_net.bias": 3}
+    assert {s for n, s in steps.items() if n.startswith("action_net")} == {12}
+
+
+def test_a_replaying_model_saves_and_resumes(tmp_path):
+    model = make_model(replay_size=200, replay_steps=2, replay_batch_size=16)
+    model.learn(32)
+    model.save(tmp_path / "m.zip")
+    loaded = InfoNavA2C.load(tmp_path / "m.zip", env=make_vec_env(CueEnv, n_envs=2, seed=1))
+    assert loaded.replay_steps == 2 and len(loaded.replay) == 0  # the replay is not saved: it refills
+    loaded.learn(32, reset_num_timesteps=False)
+    assert len(loaded.replay) == 32
+
+
+def test_replay_fits_the_oracle_faster_per_env_step():
+    # the cue env's oracle action is visible in the front view: with 4 replayed steps per rollout the same env
+    # budget fits it better than the on-policy update alone (both with the same seed and frozen random f)
+    def accuracy(**kwargs):
+        model = make_model(learning_rate=1e-3, **kwargs)
+        model.learn(60 * 16)
+        return float(model.logger.name_to_value.get("train/oracle_accuracy", 0.0)), model
+
+    plain, _ = accuracy()
+    replayed, model = accuracy(replay_size=2000, replay_steps=4, replay_batch_size=64)
+    print(f"oracle accuracy after 60 rollouts: plain {plain:.2f}, replay {replayed:.2f}")
+    assert replayed > plain
