@@ -37,7 +37,7 @@ obs, info = env.reset(seed=0)
 print("TASK", info["task"]["scene"], obs["view_0"].shape)
 """
 
-TIMEOUT = 180  # seconds; the tiny dataset takes about 5, the default one about 25-60 on 2 cores
+TIMEOUT = 600  # seconds; the tiny dataset takes about 5, the default one about 25-60 on 2 idle cores, 6 min on busy ones
 
 
 def _env(tmp_path: Path, tiny: bool = True) -> dict[str, str]:
