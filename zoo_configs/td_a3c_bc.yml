@@ -11,7 +11,7 @@
 
 InfoNav/SynthHouse-v0:
   # The same CPU changes as infonav_a2c.yml (pretrained frozen f, the visibility term, Adam, the set of shortest
-  # actions), so that this row differs from Ours only by the imagination module and its two terms.
+  # actions, replay), so that this row differs from Ours only by the imagination module and its two terms.
   n_envs: 6
   n_timesteps: !!float 600000
   policy: TDA3CPolicy
@@ -28,9 +28,13 @@ InfoNav/SynthHouse-v0:
   pg_coef: 0.0
   ent_coef: 0.0
   visibility_coef: 1.0
+  replay_size: 30000
+  replay_steps: 4
+  replay_batch_size: 256
   policy_kwargs: "dict(state_dim=256, controller_arch=(256, 128), freeze_encoder=True)"
   pretrain_encoder:
-    epochs: 8
+    epochs: 16
+    geometry_coef: 1.0
   # the paper's curriculum: kitchens first, one more scene category per stage
   callback:
     - sb3_infonav.callbacks.SceneCurriculum:
