@@ -8,6 +8,9 @@ The loss of one update, each term computed once on the rollout batch:
   + omega * (R_t - v(x_t, g))^2                          value (vf_coef)
   + pg_coef * A2C policy gradient + ent_coef * entropy   (0 in the paper; 1 and 0.01 give TD-A3C)
 
+With ``replay_steps`` the supervised terms (the first three and goal visibility) also take that many more
+gradient steps per rollout on replayed labelled transitions (:class:`~sb3_infonav.buffers.LabelledReplay`).
+
 a^gt_t and x^gt_{t+1} are read from the step infos of the env (``oracle_action``, ``oracle_next_view``,
 ``oracle_shortest_actions``).
 
@@ -274,7 +277,7 @@ class InfoNavA2C(A2C):
         return model
 
     def _excluded_save_params(self) -> list[str]:
-        # the replay is rebuilt empty on load: it refills within replay_size / batch transitions
+        # a loaded model starts with an empty replay, and replays once it holds replay_batch_size transitions again
         return [*super()._excluded_save_params(), "nonfinite_checkpoint_dir", "replay"]
 
     @property
