@@ -327,3 +327,28 @@ def test_goal_in_views_follows_the_visible_objects_of_each_view(env):
         assert info["goal_in_views"] == expected
         seen += expected > 0
     assert seen
+
+
+SUBPROC_BY_ID = """\
+import sb3_infonav
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import SubprocVecEnv
+env = make_vec_env({env_id!r}, n_envs=2, seed=0, env_kwargs=dict(resolution=16), vec_env_cls=SubprocVecEnv)
+env.reset()
+env.step([0, 1])
+env.close()
+print("stepped")
+"""
+
+
+@pytest.mark.parametrize("env_id", ["InfoNav/TestHouse-v0", "sb3_infonav:InfoNav/TestHouse-v0"])
+def test_subproc_workers_find_the_env_ids_when_the_main_module_does_not_import_the_package(env_id):
+    # python -c (as pytest or a Jupyter kernel): the forkserver has no main module to preload, and its workers
+    # unpickle only SB3's env factory; the package itself must be among the modules they preload
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-c", SUBPROC_BY_ID.format(env_id=env_id)], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0 and "stepped" in proc.stdout, proc.stderr[-2000:]

@@ -95,3 +95,19 @@ def register_envs() -> None:
         if env_id not in gym.registry:
             # no TimeLimit wrapper: the env truncates at max_steps itself (paper: 100)
             gym.register(env_id, entry_point=entry_point, kwargs=kwargs, disable_env_checker=True)
+
+
+def preload_in_forkserver_workers() -> None:
+    """Have forkserver workers (SB3's SubprocVecEnv default) import sb3_infonav, so that ``gym.make("InfoNav/...")``
+    finds its ids there even when the process's main module never imports it (pytest, a Jupyter kernel).
+
+    Adds the package to the modules the forkserver preloads, keeping the others (Python's own default,
+    ``__main__``, included); no effect once the forkserver runs. Spawned workers import nothing: there,
+    ``"sb3_infonav:InfoNav/SynthHouse-v0"`` makes gymnasium import the package first.
+    """
+    from multiprocessing import forkserver
+
+    server = getattr(forkserver, "_forkserver", None)
+    modules = getattr(server, "_preload_modules", None)
+    if isinstance(modules, list) and "sb3_infonav" not in modules:
+        forkserver.set_forkserver_preload([*modules, "sb3_infonav"])
