@@ -24,13 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SUB_ENV = dict(os.environ, OMP_NUM_THREADS="1")
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    # tiny models: a second thread only adds synchronisation, which a busy 2-core machine turns into seconds an update
-    n = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def trained_model(policy: str = "MultiInputPolicy", **policy_kwargs) -> InfoNavA2C:

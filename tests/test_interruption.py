@@ -16,7 +16,6 @@ import time
 from pathlib import Path
 
 import pytest
-import torch as th
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -64,13 +63,13 @@ sys.exit(main(sys.argv[1:]))
 SUB_ENV = dict(os.environ, OMP_NUM_THREADS="1")
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    # tiny models: a second thread only adds synchronisation, which a busy 2-core machine turns into seconds an update
-    n = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+def _cli(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    """``python -m sb3_infonav.cli ARGS`` in ``cwd``, its output captured."""
+    cmd = [sys.executable, "-m", "sb3_infonav.cli", *args]
+    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=300, env=SUB_ENV)
 
 
 def _optimizer_steps(model: InfoNavA2C) -> set[int]:
@@ -96,14 +95,7 @@ def test_a_signal_mid_update_then_resume_continues_the_same_run(tmp_path, sig):
     assert stopped.num_timesteps == 82  # 4 rollouts of 20 steps and the step that saw the signal
     assert json.loads((out / "train_summary.json").read_text()) == {"num_timesteps": 82, "interrupted": True}
 
-    resumed = subprocess.run(
-        [sys.executable, "-m", "sb3_infonav.cli", "train", "--resume", str(out), "--no-progress"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=SUB_ENV,
-    )
+    resumed = _cli(tmp_path, "train", "--resume", str(out), "--no-progress")
     assert resumed.returncode == 0, resumed.stderr
     final = InfoNavA2C.load(out / "final_model.zip")
     assert final.num_timesteps == 82 + 6 * 20  # the same step count, carried on to n_timesteps (200)
@@ -118,21 +110,13 @@ def test_a_killed_run_resumes_from_its_newest_checkpoint(tmp_path):
     # SIGKILL (a lost machine) leaves no final_model.zip: the run continues from checkpoints/, not from step 0
     config, out = tmp_path / "c.yml", tmp_path / "run"
     config.write_text(CONFIG)
-    train = [sys.executable, "-m", "sb3_infonav.cli", "train", "--no-progress"]
     args = ["--env", ENV, "--config", str(config), "--out", str(out), "--eval-freq", "0", "--checkpoint-freq", "40"]
-    first = subprocess.run([*train, *args], cwd=tmp_path, capture_output=True, text=True, timeout=300, env=SUB_ENV)
+    first = _cli(tmp_path, "train", "--no-progress", *args)
     assert first.returncode == 0, first.stderr
     (out / "final_model.zip").unlink()
     newest = max(out.glob("checkpoints/model_*_steps.zip"), key=lambda f: int(f.name.split("_")[1]))
     assert newest.name == "model_200_steps.zip"
-    resumed = subprocess.run(
-        [*train, "--resume", str(out), "--timesteps", "240"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=SUB_ENV,
-    )
+    resumed = _cli(tmp_path, "train", "--no-progress", "--resume", str(out), "--timesteps", "240")
     assert resumed.returncode == 0, resumed.stderr
     assert "continuing from the checkpoint model_200_steps.zip" in resumed.stdout
     assert InfoNavA2C.load(out / "final_model.zip").num_timesteps == 240
@@ -142,9 +126,7 @@ def test_resume_without_a_model_names_what_it_looked_for(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "config.yml").write_text(yaml.safe_dump({"env": ENV}))
-    proc = subprocess.run(
-        [sys.executable, "-m", "sb3_infonav.cli", "train", "--resume", str(out)], capture_output=True, text=True, env=SUB_ENV
-    )
+    proc = _cli(tmp_path, "train", "--resume", str(out))
     assert proc.returncode != 0 and "no final_model.zip and no checkpoints/model_*_steps.zip" in proc.stderr
 
 

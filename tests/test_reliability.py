@@ -37,13 +37,7 @@ env_kwargs: {resolution: 16}
 """
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    # tiny models: a second thread only adds synchronisation, which a busy 2-core machine turns into seconds an update
-    n = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def small_model(n_envs: int = 2, seed: int = 0, **kwargs) -> InfoNavA2C:

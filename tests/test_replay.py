@@ -9,13 +9,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from sb3_infonav import InfoNavA2C
 from sb3_infonav.buffers import LabelledReplay
 
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    n = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def make_model(policy="MultiInputPolicy", freeze=True, **kwargs):
