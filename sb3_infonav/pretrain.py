@@ -160,6 +160,29 @@ def _f1(logits: th.Tensor, y: th.Tensor) -> tuple[float, float]:
     return acc, f1
 
 
+def augment_images(x: th.Tensor, generator: th.Generator, shift: int = 4, jitter: float = 0.2) -> th.Tensor:
+    """Random shifts and photometric jitter of a float (N, C, H, W) batch in [0, 1], for an f that generalizes.
+
+    f sees 32 training houses; unseen houses differ in their lighting, wall and floor colours and the exact
+    framing of each view. Each image is shifted by up to ``shift`` pixels (edge padding, as DrQ), its brightness
+    and contrast scaled by factors in [1 - jitter, 1 + jitter] and each channel by [1 - jitter / 2, 1 + jitter / 2].
+    No flips: they would invert the bearing that the geometry head learns.
+    """
+    n, c, h, w = x.shape
+    if shift > 0:
+        padded = F.pad(x, (shift, shift, shift, shift), mode="replicate")
+        dy, dx = th.randint(0, 2 * shift + 1, (2, n), generator=generator)
+        rows = (dy[:, None] + th.arange(h))[:, None, :, None].expand(n, c, h, w + 2 * shift)
+        x = padded.gather(2, rows)
+        cols = (dx[:, None] + th.arange(w))[:, None, None, :].expand(n, c, h, w)
+        x = x.gather(3, cols)
+    u = lambda *size: 2 * th.rand(*size, generator=generator) - 1  # noqa: E731  (uniform in [-1, 1])
+    mean = x.mean(dim=(1, 2, 3), keepdim=True)
+    x = (x - mean) * (1 + jitter * u(n, 1, 1, 1)) + mean * (1 + jitter * u(n, 1, 1, 1))
+    x = x * (1 + 0.5 * jitter * u(n, c, 1, 1))
+    return x.clamp(0.0, 1.0)
+
+
 def pretrain_encoder(
     train: tuple[Sequence[SceneGraph], Sequence[np.ndarray]],
     held_out: tuple[Sequence[SceneGraph], Sequence[np.ndarray]] | None = None,
@@ -171,6 +194,7 @@ def pretrain_encoder(
     seed: int = 0,
     geometry_coef: float = 0.0,
     place_coef: float = 0.0,
+    augment: bool = False,
     device: str = "cpu",
     progress: bool = True,
 ) -> PretrainedEncoder:
@@ -184,6 +208,8 @@ def pretrain_encoder(
         (:func:`visible_class_geometry`); 0 trains on the classes alone
     :param place_coef: weight of a pair head's cross-entropy on "would stopping at this view succeed for that
         target view" (:func:`place_triples`, a quarter batch of triples per batch); 0 leaves it out
+    :param augment: train on randomly shifted and colour-jittered images (:func:`augment_images`); the
+        held-out scores are on the images as they are
     """
     from tqdm.auto import tqdm
 
@@ -227,7 +253,8 @@ def pretrain_encoder(
             if triples is not None:
                 pick = triples[th.randint(len(triples), (batch_size // 4,), generator=g)]
                 idx = th.cat([idx, pick.T.reshape(-1)])
-            state = f(xt[idx].to(device).float() / 255.0)
+            batch = xt[idx].float() / 255.0
+            state = f((augment_images(batch, g) if augment else batch).to(device))
             if triples is not None:
                 state, (anchor, near, far) = state[: -3 * len(pick)], state[-3 * len(pick) :].chunk(3)
                 a, b = th.cat([anchor, anchor]), th.cat([near, far])
@@ -269,6 +296,7 @@ def pretrain_encoder(
         "seed": seed,
         "geometry_coef": geometry_coef,
         "place_coef": place_coef,
+        "augment": augment,
     }
     return PretrainedEncoder({k: v.detach().cpu() for k, v in f.state_dict().items()}, config, history)
 
@@ -324,6 +352,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument(
         "--place-coef", type=float, default=0.0, help="weight of the same-place pair term (near vs far views of a goal)"
     )
+    p.add_argument("--augment", action="store_true", help="train on randomly shifted and colour-jittered images")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_pretrain_command)
 
@@ -344,6 +373,7 @@ def _pretrain_command(args: Any) -> int:
         seed=args.seed,
         geometry_coef=args.geometry_coef,
         place_coef=args.place_coef,
+        augment=args.augment,
         progress=not args.no_progress,
     )
     path = save_encoder(result, args.out)
@@ -355,6 +385,7 @@ def _pretrain_command(args: Any) -> int:
 
 __all__ = [
     "PretrainedEncoder",
+    "augment_images",
     "load_encoder",
     "load_into",
     "place_triples",

@@ -10,6 +10,7 @@ from stable_baselines3.common.env_util import make_vec_env
 import sb3_infonav  # noqa: F401
 from sb3_infonav import InfoNavA2C
 from sb3_infonav.pretrain import (
+    augment_images,
     load_encoder,
     place_triples,
     pretrain_encoder,
@@ -83,6 +84,31 @@ def test_pretraining_with_geometry_and_place_terms_learns(tmp_path):
     history = result.history
     assert history[-1]["train_loss"] < history[0]["train_loss"]
     assert result.config["geometry_coef"] == 1.0 and result.config["place_coef"] == 1.0
+
+
+def test_augmentation_shifts_and_jitters_within_range_and_is_the_identity_at_zero():
+    x = th.rand(8, 3, 16, 16, generator=th.Generator().manual_seed(1))
+    g = th.Generator().manual_seed(0)
+    th.testing.assert_close(augment_images(x, g, shift=0, jitter=0.0), x)
+    y = augment_images(x, g, shift=2, jitter=0.0)
+    assert y.shape == x.shape
+    # a pure shift: every image is x moved by (dy, dx) in [-2, 2]^2 with the edge repeated
+    padded = th.nn.functional.pad(x, (2, 2, 2, 2), mode="replicate")
+    for n in range(len(x)):
+        crops = [padded[n, :, dy : dy + 16, dx : dx + 16] for dy in range(5) for dx in range(5)]
+        assert any(th.allclose(y[n], c, atol=1e-6) for c in crops), n
+    assert not th.equal(y, x)
+    z = augment_images(x, th.Generator().manual_seed(0), shift=0, jitter=0.5)
+    assert z.min() >= 0.0 and z.max() <= 1.0 and not th.allclose(z, x)
+    # the same generator state gives the same batch: pretraining stays seeded
+    th.testing.assert_close(augment_images(x, th.Generator().manual_seed(3)), augment_images(x, th.Generator().manual_seed(3)))
+
+
+def test_pretraining_on_augmented_images_learns_and_records_it():
+    train = scene_images("InfoNav/TestHouse-v0", "train", {"resolution": 32})
+    result = pretrain_encoder(train, train, state_dim=32, epochs=3, augment=True, progress=False)
+    assert result.history[-1]["train_loss"] < result.history[0]["train_loss"]
+    assert result.config["augment"] is True
 
 
 def test_pretraining_learns_and_round_trips_without_pickles(pretrained):
