@@ -22,14 +22,18 @@ from sb3_infonav.pretrain import load_encoder, scene_images
 from sb3_infonav.torch_layers import make_encoder
 
 
-def stop_pairs(scenes, images, f, targets_per_object: int, seed: int):
-    """f's states of every image, and (view, target view, stopping succeeds) index pairs."""
+def stop_pairs(scenes, images, f, targets_per_object: int, seed: int, thumbnail: int = 0):
+    """f's states of every image (with a ``thumbnail`` x ``thumbnail`` average-pooled copy of the image appended,
+    when > 0), and (view, target view, stopping succeeds) index pairs."""
     rng = np.random.default_rng(seed)
     states, views, targets, labels, offset = [], [], [], [], 0
     for scene, im in zip(scenes, images):
         x = th.from_numpy(np.array(im)).permute(0, 3, 1, 2)
         with th.no_grad():
-            states.append(th.cat([f(x[i : i + 512].float() / 255.0) for i in range(0, len(x), 512)]))
+            state = th.cat([f(x[i : i + 512].float() / 255.0) for i in range(0, len(x), 512)])
+            if thumbnail:
+                state = th.cat([state, nn.functional.adaptive_avg_pool2d(x.float() / 255.0, thumbnail).flatten(1)], 1)
+            states.append(state)
         pos = np.asarray(scene.positions)[np.asarray(scene.location)]
         for o in scene.objects:
             seen = scene.target_views(o.id)
@@ -83,20 +87,23 @@ def main() -> None:
     p.add_argument("--env", default="InfoNav/SynthHouse-v0")
     p.add_argument("--steps", type=int, default=3000)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--thumbnail", type=int, default=0, help="append an N x N average-pooled image to f's states")
     p.add_argument("--out", default=None, help="JSON file for the results")
     args = p.parse_args()
     train_scenes, val_scenes = scene_images(args.env, "train"), scene_images(args.env, "val")
-    results = {"command": "python benchmarks/stop_probe.py " + " ".join(args.encoders), "encoders": {}}
+    command = "python benchmarks/stop_probe.py " + " ".join(args.encoders)
+    results = {"command": command + (f" --thumbnail {args.thumbnail}" if args.thumbnail else ""), "encoders": {}}
     for path in args.encoders:
         pe = load_encoder(path)
         c = pe.config
         f = make_encoder(c["encoder"], c["image_shape"], c["state_dim"])
         f.load_state_dict(pe.state_dict)
         f.eval()
-        train = stop_pairs(*train_scenes, f, 6, args.seed)
-        val = stop_pairs(*val_scenes, f, 6, args.seed + 1)
+        train = stop_pairs(*train_scenes, f, 6, args.seed, args.thumbnail)
+        val = stop_pairs(*val_scenes, f, 6, args.seed + 1, args.thumbnail)
         row = {
-            "pretrain": {k: c.get(k, 0.0) for k in ("epochs", "geometry_coef", "place_coef")},
+            "pretrain": {k: c.get(k, 0.0) for k in ("epochs", "geometry_coef", "place_coef", "augment")},
+            "thumbnail": args.thumbnail,
             "held_out_class_f1": pe.history[-1].get("held_out_f1") if pe.history else None,
             "pairs": {"train": len(train[3]), "val": len(val[3]), "val_positive_share": round(val[3].mean().item(), 4)},
         }

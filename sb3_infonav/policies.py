@@ -74,6 +74,8 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         features_extractor_class: type[InfoNavExtractor] = InfoNavExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         freeze_encoder: bool = False,
+        thumbnail: int = 0,
+        fusion: str = "concat",
         **kwargs: Any,
     ) -> None:
         if not isinstance(action_space, spaces.Discrete):
@@ -82,13 +84,14 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             raise ValueError(f"{type(self).__name__} shares f between actor and critic (the paper's shared layers)")
         kwargs.pop("net_arch", None)  # the architecture is given by controller_arch
         self.encoder, self.state_dim, self.controller_arch = encoder, state_dim, tuple(controller_arch)
-        self.freeze_encoder = freeze_encoder
+        self.freeze_encoder, self.thumbnail, self.fusion = freeze_encoder, thumbnail, fusion
         features_extractor_kwargs = {
             **(features_extractor_kwargs or {}),
             "encoder": encoder,
             "state_dim": state_dim,
             "n_views": n_views,
             "freeze": freeze_encoder,
+            "thumbnail": thumbnail,
             "pixel_scale": 255.0 if kwargs.get("normalize_images", True) else 1.0,
         }
         super().__init__(
@@ -110,6 +113,8 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             state_dim=self.state_dim,
             controller_arch=self.controller_arch,
             freeze_encoder=self.freeze_encoder,
+            thumbnail=self.thumbnail,
+            fusion=self.fusion,
         )
         return data
 
@@ -218,6 +223,10 @@ class InfoNavPolicy(_SharedEncoderPolicy):
     :param linear_generator: the generator's last layer is linear (see :class:`~sb3_infonav.torch_layers.ImaginationModule`)
     :param embed_prior_action: the prior reads an embedding of a^gt_t, not the one-hot
     :param freeze_encoder: keep f fixed and cache its states (with pretrained weights, ``InfoNavA2C(encoder_weights=)``)
+    :param thumbnail: append each image average-pooled to this many pixels a side to its state (0: f(x) alone;
+        see :class:`~sb3_infonav.torch_layers.InfoNavExtractor`)
+    :param fusion: ``"concat"`` (the paper) or ``"match"`` (with the product and absolute difference of each
+        view and goal state; see :class:`~sb3_infonav.torch_layers.ViewTargetFusion`)
     :param features_extractor_class: the extractor holding f
     :param features_extractor_kwargs: more kwargs for it
     :param kwargs: the remaining :class:`~stable_baselines3.common.policies.ActorCriticPolicy` kwargs
@@ -274,6 +283,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             activation_fn=self.activation_fn,
             linear_generator=self.linear_generator,
             embed_prior_action=self.embed_prior_action,
+            fusion=self.fusion,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
@@ -358,7 +368,7 @@ class TDA3CPolicy(_SharedEncoderPolicy):
         )
 
     def _build_mlp_extractor(self) -> None:
-        self.mlp_extractor = TargetDrivenModule(self.features_extractor, self.controller_arch, self.activation_fn)
+        self.mlp_extractor = TargetDrivenModule(self.features_extractor, self.controller_arch, self.activation_fn, self.fusion)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

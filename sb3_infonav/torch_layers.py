@@ -212,6 +212,9 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         for the life of the extractor, so that f encodes each image once (see :mod:`sb3_infonav.pretrain`)
     :param pixel_scale: what the policy divides uint8 images by before f reads them (255 with SB3's
         ``normalize_images``, 1 without)
+    :param thumbnail: append to each state f(x) the image average-pooled to ``thumbnail`` x ``thumbnail`` pixels
+        (0: f(x) alone). f is trained to name objects, which makes it blind to exactly where they are; the
+        thumbnail keeps the appearance that tells the target view's place from another view of the same object
     """
 
     def __init__(
@@ -222,6 +225,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         n_views: int = 4,
         freeze: bool = False,
         pixel_scale: float = 255.0,
+        thumbnail: int = 0,
     ) -> None:
         if not isinstance(observation_space, spaces.Dict):
             raise TypeError(f"InfoNavExtractor needs a Dict observation space, got {observation_space}")
@@ -244,8 +248,13 @@ class InfoNavExtractor(BaseFeaturesExtractor):
             raise TypeError(f"prev_action must be Discrete, got {prev_space}")
         self.target_is_image = target_space.shape == view_space.shape
         n_prev = int(prev_space.n)
-        super().__init__(observation_space, (n_views + 1) * state_dim + n_prev)
-        self.state_dim, self.n_views, self.n_prev = state_dim, n_views, n_prev
+        if thumbnail < 0:
+            raise ValueError(f"thumbnail must be >= 0 (pixels per side; 0 for none), got {thumbnail}")
+        self.thumbnail = int(thumbnail)
+        # the state of an image: f(x), then its thumbnail
+        full_dim = state_dim + view_space.shape[0] * self.thumbnail**2
+        super().__init__(observation_space, (n_views + 1) * full_dim + n_prev)
+        self.state_dim, self.n_views, self.n_prev = full_dim, n_views, n_prev
         self.f = make_encoder(encoder, view_space.shape, state_dim)  # type: ignore[arg-type]
         self.frozen = freeze
         self._state_cache: dict[bytes, th.Tensor] = {}
@@ -259,7 +268,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
             self.f.requires_grad_(False)
             self.f.eval()
         # target_mode="label" (TD-Semantic comparison): a one-hot goal class instead of an image
-        self.goal_embedding = None if self.target_is_image else mlp(int(target_space.shape[0]), [state_dim])  # type: ignore[index]
+        self.goal_embedding = None if self.target_is_image else mlp(int(target_space.shape[0]), [full_dim])  # type: ignore[index]
 
     def encode(self, obs: dict[str, th.Tensor], extra_images: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor | None]:
         """Features of preprocessed observations and, from the same pass of f, the states of ``extra_images``.
@@ -274,7 +283,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         if extra_images is not None:
             images.append(extra_images)
         batch = th.cat(images)
-        encoded = self._encode_frozen(batch) if self.frozen else encode_distinct(self.f, batch)
+        encoded = self._encode_frozen(batch) if self.frozen else encode_distinct(self.state_of, batch)
         states = list(encoded.split(images[0].shape[0]))
         extra = states.pop() if extra_images is not None else None
         if self.goal_embedding is not None:
@@ -284,6 +293,13 @@ class InfoNavExtractor(BaseFeaturesExtractor):
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:  # type: ignore[override]
         return self.encode(observations)[0]
+
+    def state_of(self, images: th.Tensor) -> th.Tensor:
+        """The state of each preprocessed image: f(x), with its thumbnail appended when ``thumbnail`` > 0."""
+        state = self.f(images)
+        if not self.thumbnail:
+            return state
+        return th.cat([state, nn.functional.adaptive_avg_pool2d(images, self.thumbnail).flatten(1)], dim=1)
 
     def train(self, mode: bool = True) -> InfoNavExtractor:
         super().train(mode)
@@ -325,7 +341,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
             if new_images.dtype == th.uint8:  # as SB3 would have preprocessed them
                 new_images = new_images.float() / self.pixel_scale
             with th.no_grad():
-                new = self.f(new_images)
+                new = self.state_of(new_images)
             for k, state in zip(missing, new):
                 cache[k] = state
         return th.stack([cache[k] for k in keys])
@@ -343,6 +359,10 @@ def split_features(features: th.Tensor, layout: tuple[int, int, int]) -> tuple[t
     return views.reshape(-1, n, s), goal, prev
 
 
+#: how ViewTargetFusion joins a view state with the goal state
+FUSIONS = ("concat", "match")
+
+
 class ViewTargetFusion(nn.Module):
     """Fig. 6(b): each view state concatenated with the goal state, a shared MLP, the results concatenated.
 
@@ -351,16 +371,22 @@ class ViewTargetFusion(nn.Module):
 
     :param state_dim: size of a state
     :param activation_fn: activation of the MLP
+    :param fusion: ``"concat"`` ([view, goal], the paper) or ``"match"`` ([view, goal, view * goal, |view - goal|],
+        a Siamese comparison: whether a view is the target's is then a function of their difference, which
+        carries over to unseen houses better than one learned from the pair)
     """
 
-    def __init__(self, state_dim: int, activation_fn: type[nn.Module] = nn.ReLU) -> None:
+    def __init__(self, state_dim: int, activation_fn: type[nn.Module] = nn.ReLU, fusion: str = "concat") -> None:
         super().__init__()
-        self.state_dim = state_dim
-        self.net = mlp(2 * state_dim, [state_dim, state_dim], activation_fn)
+        if fusion not in FUSIONS:
+            raise ValueError(f"fusion must be one of {FUSIONS}, got {fusion!r}")
+        self.state_dim, self.match = state_dim, fusion == "match"
+        self.net = mlp((4 if self.match else 2) * state_dim, [state_dim, state_dim], activation_fn)
         self.goal_visible = nn.Linear(state_dim, 1)
 
     def forward(self, views: th.Tensor, goal: th.Tensor) -> th.Tensor:
-        pairs = th.cat([views, goal.unsqueeze(1).expand_as(views)], dim=2)
+        goal = goal.unsqueeze(1).expand_as(views)
+        pairs = th.cat([views, goal, views * goal, (views - goal).abs()] if self.match else [views, goal], dim=2)
         return self.net(pairs).flatten(1)
 
     def goal_logits(self, fused: th.Tensor) -> th.Tensor:
@@ -442,6 +468,7 @@ class ImaginationModule(nn.Module):
         they lie (a layer-normalized f has negative entries, which a ReLU output never reaches)
     :param embed_prior_action: embed the one-hot a^gt_t to a state-sized vector before the prior reads it, as the
         authors' code does (a raw 7-d one-hot among 519 inputs); False concatenates the one-hot itself
+    :param fusion: how each view state is joined with the goal state (see :class:`ViewTargetFusion`)
     """
 
     def __init__(
@@ -455,6 +482,7 @@ class ImaginationModule(nn.Module):
         activation_fn: type[nn.Module] = nn.ReLU,
         linear_generator: bool = True,
         embed_prior_action: bool = True,
+        fusion: str = "concat",
     ) -> None:
         super().__init__()
         if generator not in ("stochastic", "deterministic"):
@@ -466,7 +494,7 @@ class ImaginationModule(nn.Module):
         s, fused_dim = extractor.state_dim, extractor.n_views * extractor.state_dim
         self.layout = extractor.layout
         self.n_actions, self.stochastic, self.conditional_prior = n_actions, generator == "stochastic", prior == "conditional"
-        self.fusion = ViewTargetFusion(s, activation_fn)
+        self.fusion = ViewTargetFusion(s, activation_fn, fusion)
         self.posterior: DiagonalGaussian | None = None
         self.prior: DiagonalGaussian | None = None
         if self.stochastic:
@@ -535,6 +563,7 @@ class TargetDrivenModule(nn.Module):
     :param extractor: the features extractor whose features this module reads
     :param controller_arch: hidden widths of the controller
     :param activation_fn: activation of the MLPs
+    :param fusion: how each view state is joined with the goal state (see :class:`ViewTargetFusion`)
     """
 
     def __init__(
@@ -542,11 +571,12 @@ class TargetDrivenModule(nn.Module):
         extractor: InfoNavExtractor,
         controller_arch: Sequence[int] = (1024, 512, 256),
         activation_fn: type[nn.Module] = nn.ReLU,
+        fusion: str = "concat",
     ) -> None:
         super().__init__()
         s = extractor.state_dim
         self.layout = extractor.layout
-        self.fusion = ViewTargetFusion(s, activation_fn)
+        self.fusion = ViewTargetFusion(s, activation_fn, fusion)
         self.joint = mlp(extractor.n_views * s, [2 * s, s], activation_fn)
         self.controller = Controller(s, extractor.n_prev, controller_arch, activation_fn)
         self.latent_dim_pi = self.latent_dim_vf = self.controller.latent_dim

@@ -234,3 +234,37 @@ def test_tda3c_policy_is_a_plain_sb3_policy():
     model.learn(16)
     assert not hasattr(model.policy.mlp_extractor, "generator")
     assert InfoNavA2C.policy_aliases["MultiInputPolicy"] is InfoNavPolicy
+
+
+@pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
+@pytest.mark.parametrize("freeze", [False, True])
+def test_thumbnail_states_end_in_the_pooled_image_and_match_fusion_reads_the_difference(tmp_path, policy, freeze):
+    model = make_model(dict(thumbnail=4, fusion="match", freeze_encoder=freeze), policy=policy, learning_rate=1e-3)
+    extractor = model.policy.features_extractor
+    assert extractor.state_dim == 32 + 3 * 4 * 4
+    obs = _obs_batch(8)
+    model.policy.set_training_mode(False)  # no spectral-norm power iteration between the passes
+    t = model.policy.obs_to_tensor(obs)[0]
+    with th.no_grad():
+        features = model.policy.extract_features(t)
+    views = features[:, : 4 * extractor.state_dim].reshape(8, 4, -1)
+    image = model.policy.preprocess(t)["view_0"].float()
+    image = image / 255.0 if image.max() > 1 else image
+    # the state of view_0: f(x), then x average-pooled to 4 x 4
+    th.testing.assert_close(views[:, 0, 32:], th.nn.functional.adaptive_avg_pool2d(image, 4).flatten(1))
+    with th.no_grad():
+        th.testing.assert_close(views[:, 0, :32], extractor.f(image))
+    fusion = model.policy.mlp_extractor.fusion
+    assert fusion.match and fusion.net[0].in_features == 4 * extractor.state_dim
+    model.learn(32)
+    model.save(tmp_path / "model.zip")
+    loaded = InfoNavA2C.load(tmp_path / "model.zip", device="cpu")
+    assert (loaded.policy.thumbnail, loaded.policy.fusion) == (4, "match")
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+
+
+def test_unknown_fusion_and_negative_thumbnail_are_clear_errors():
+    with pytest.raises(ValueError, match="fusion must be one of"):
+        make_model(dict(fusion="sum"))
+    with pytest.raises(ValueError, match="thumbnail must be >= 0"):
+        make_model(dict(thumbnail=-1))
