@@ -206,7 +206,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
     :param observation_space: the env's Dict space (channel-first images, as SB3's VecTransposeImage gives them)
     :param encoder: ``"light"`` (default, 64x64 on a CPU), ``"paper"`` (the authors' sizes for 300x300),
         or a dict of :class:`SpectralConvEncoder` kwargs
-    :param state_dim: size of each state f(x)
+    :param state_dim: size of f(x); ``self.state_dim`` adds the thumbnail's 3 * thumbnail**2 values
     :param n_views: how many views the model reads: 4, or 1 for the front view only (Ours-FroView)
     :param freeze: keep f fixed (no gradient, always in eval mode) and cache its state of every distinct image
         for the life of the extractor, so that f encodes each image once (see :mod:`sb3_infonav.pretrain`)
@@ -316,7 +316,8 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         return super().load_state_dict(*args, **kwargs)
 
     def _encode_frozen(self, images: th.Tensor) -> th.Tensor:
-        """f(images) from the cache, encoding only images never seen before (keys: 128-bit BLAKE2 digests).
+        """The states of images (:meth:`state_of`) from the cache, encoding only images never seen before (keys:
+        128-bit BLAKE2 digests).
 
         The images are uint8 observations, as they are or divided by ``pixel_scale`` (SB3's preprocessing: then
         multiplying back and rounding recovers their bytes exactly), so equal keys mean equal images.
