@@ -21,9 +21,14 @@ InfoNav/SynthHouse-v0:
   #   30,000 transitions (f's cached states; their oracle labels hold off-policy). Training-house SR 0.14 -> 0.5;
   # - an auxiliary term (visibility_coef) asks, for each view fused with the target, whether the goal is visible;
   # - Adam lr 5e-4 instead of RMSprop 1e-4, narrower layers (256/128/256-128 instead of 512/512/1024-512-256);
-  # - the cross-entropy is to the set of shortest actions (ce_target), the terms are per-dimension means.
+  # - the cross-entropy is to the set of shortest actions (ce_target), the terms are per-dimension means;
+  # - each state is f(x) with the image average-pooled to 8x8 appended (thumbnail), and each view meets the
+  #   target as [v, g, v*g, |v-g|] (fusion="match"): whether a view is the target's then reads their difference,
+  #   which carries over to unseen houses (stop-probe val AUC 0.79 -> 0.86; test SR in README "Results");
+  # - 400k steps: validation SR plateaus after about 250k while training-house SR keeps rising (over-fitting),
+  #   and best_model.zip is taken by validation SR.
   n_envs: 6
-  n_timesteps: !!float 600000
+  n_timesteps: !!float 400000
   policy: MultiInputPolicy
   n_steps: 10
   learning_rate: 0.0005
@@ -41,7 +46,7 @@ InfoNav/SynthHouse-v0:
   replay_size: 30000
   replay_steps: 4
   replay_batch_size: 256
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True)"
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match')"
   pretrain_encoder:
     epochs: 16
     geometry_coef: 1.0

@@ -3,7 +3,7 @@ InfoNav/SynthHouse-v0:
   # The same CPU changes as infonav_a2c.yml (pretrained frozen f, the visibility term, Adam, the set of shortest
   # actions), so that this row differs from Ours only by the imagination module and its two terms.
   n_envs: 6
-  n_timesteps: !!float 600000
+  n_timesteps: !!float 400000
   policy: TDA3CPolicy
   n_steps: 10
   learning_rate: 0.0005
