@@ -103,6 +103,29 @@ def test_zoo_configs_are_the_table_i_rows():
     assert (zoo_configs_dir() / "gated_lstm_a3c.yml").is_file()
 
 
+def test_synthhouse_table_i_rows_differ_from_ours_only_by_their_change():
+    # a row trained with another budget, f or optimizer would compare more than its one switch
+    def section(name):
+        return yaml.safe_load(resolve_config_path(name).read_text())["InfoNav/SynthHouse-v0"]
+
+    ours = section("infonav_a2c.yml")
+    ours_kwargs = parse_policy_kwargs(ours["policy_kwargs"])
+    # what a row may change besides its TABLE_I keys: TD-A3C has no labels, so nothing to replay or see
+    also = {"td_a3c.yml": {"visibility_coef": 0.0, "replay_size": 0, "replay_steps": 0}}
+    rows = {"ours_noval.yml": "Ours-NoVal", "ours_froview.yml": "Ours-FroView", "ours_nogen.yml": "Ours-NoGen",
+            "ours_vallinagen.yml": "Ours-VallinaGen", "td_a3c.yml": "TD-A3C", "td_a3c_bc.yml": "TD-A3C(BC)"}
+    for name, row in rows.items():
+        hp, change = section(name), {**TABLE_I[row], **also.get(name, {})}
+        kwargs = parse_policy_kwargs(hp.pop("policy_kwargs"))
+        expected_kwargs = {**ours_kwargs, **change.get("policy_kwargs", {})}
+        if hp["policy"] == "TDA3CPolicy":
+            expected_kwargs.pop("latent_dim")  # no latent without the imagination module
+        assert kwargs == expected_kwargs, name
+        expected = {k: v for k, v in ours.items() if k != "policy_kwargs"}
+        expected.update({k: v for k, v in change.items() if k != "policy_kwargs"})
+        assert hp == expected, name
+
+
 def test_zoo_optimize_samples_the_regularizer_weights(tmp_path, capsys):
     pytest.importorskip("rl_zoo3")
     pytest.importorskip("optuna")

@@ -5,15 +5,14 @@
 # Paper settings (Wu et al. 2021, Appendix): 6 workers x 10 unrolled steps (batch 60), RMSprop lr 1e-4
 # (alpha 0.99, eps 1e-5: A2C's RMSprop defaults), gamma 0.99, n-step returns (gae_lambda 1.0), grad clip 0.5,
 # loss weights alpha (ce_coef) 1.0, beta (recon_coef) 0.01, gamma (kl_coef) 1e-4, omega (vf_coef) 0.5.
-# SynthHouse: a CPU budget (narrower state/latent/controller layers than the paper's 512/512/1024-512-256, lr 5e-4)
-# that trains on a 2-core CPU; the AI2-THOR and AVD budgets are starting points for a GPU machine.
+# SynthHouse: the CPU default of infonav_a2c.yml with only this row's change, so that Table I compares like with
+# like; the AI2-THOR and AVD budgets are starting points for a GPU machine.
 # TestHouse (the hand-made test scene) has a smoke-test budget.
 
 InfoNav/SynthHouse-v0:
-  # The same CPU changes as infonav_a2c.yml (pretrained frozen f, the visibility term, Adam, the set of shortest
-  # actions, replay), so that this row differs from Ours only by the imagination module and its two terms.
+  # As infonav_a2c.yml (the CPU default), except: TDA3CPolicy (no imagination module), so no reconstruction and no KL.
   n_envs: 6
-  n_timesteps: !!float 600000
+  n_timesteps: !!float 400000
   policy: TDA3CPolicy
   n_steps: 10
   learning_rate: 0.0005
@@ -31,7 +30,7 @@ InfoNav/SynthHouse-v0:
   replay_size: 30000
   replay_steps: 4
   replay_batch_size: 256
-  policy_kwargs: "dict(state_dim=256, controller_arch=(256, 128), freeze_encoder=True)"
+  policy_kwargs: "dict(state_dim=256, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match')"
   pretrain_encoder:
     epochs: 16
     geometry_coef: 1.0
