@@ -1,6 +1,6 @@
 """Training throughput of InfoNavA2C against plain SB3 A2C (not a test; numbers vary by machine).
 
-    python benchmarks/bench_train.py [--env InfoNav/SynthHouse-v0] [--n-envs 6] [--steps 1200] [--repeats 5]
+    python benchmarks/bench_train.py [--env InfoNav/SynthHouse-v0] [--n-envs 6] [--steps 1200] [--repeats 5] [--warmup N]
         [--policy-kwargs "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128))"] [--json FILE]
 
 Three models train on the same env with the same n_envs and n_steps:
@@ -41,6 +41,13 @@ def main() -> None:
     p.add_argument("--n-steps", type=int, default=10)
     p.add_argument("--steps", type=int, default=1200, help="samples per timed repeat")
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument(
+        "--warmup",
+        type=int,
+        default=0,
+        help="samples each model trains before the timing (a frozen f's cache of image states then holds what a "
+        "long run's does; 0: two rollouts, first-call overheads only)",
+    )
     p.add_argument("--encoder", default="light")
     p.add_argument("--policy-kwargs", default="dict()", help="InfoNavPolicy / TDA3CPolicy kwargs (a dict expression)")
     p.add_argument("--threads", type=int, default=2, help="torch threads")
@@ -73,7 +80,9 @@ def main() -> None:
     for name, model in models.items():
         n_params = sum(p.numel() for p in model.policy.parameters())
         print(f"  {name:11s} {type(model.policy).__name__}: {n_params / 1e6:.2f} M parameters")
-        model.learn(2 * batch)  # warm-up: allocations, first-call overheads
+        model.learn(max(2 * batch, args.warmup))  # warm-up: allocations, first-call overheads, the state cache
+    cached = len(getattr(models["InfoNavA2C"].policy.features_extractor, "_state_cache", {}))
+    print(f"  InfoNavA2C's frozen f holds the states of {cached} distinct images after the warm-up")
     split = time_split(models["InfoNavA2C"])
 
     rates: dict[str, list[float]] = {name: [] for name in models}
@@ -97,7 +106,13 @@ def main() -> None:
     print("rollout buffer bytes per transition: " + ", ".join(f"{k} {v:.0f}" for k, v in buffers.items()))
     if args.json:
         with open(args.json, "w") as f:
-            results = {"samples_per_s": rates, "median": medians, "ratios": ratios, "time_split": shares}
+            results = {
+                "samples_per_s": rates,
+                "median": medians,
+                "ratios": ratios,
+                "time_split": shares,
+                "cached_states_after_warmup": cached,
+            }
             json.dump(
                 {
                     "command": "python benchmarks/bench_train.py " + shlex.join(sys.argv[1:]),

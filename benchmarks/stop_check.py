@@ -61,7 +61,9 @@ def main() -> None:
         f"--episodes {args.episodes} --seed {args.seed}",
         "success_rate": successes / args.episodes,
         "states": {
-            k: {"n": len(v), "mean_p_stop": round(float(np.mean(v)), 4), "stops": int(stops[k])} for k, v in groups.items() if v
+            k: {"n": len(v), "mean_p_stop": round(float(np.mean(v)), 4), "stops": int(stops[k])}
+            for k, v in groups.items()
+            if v
         },
     }
     print(json.dumps(result, indent=1))

@@ -61,7 +61,8 @@ def scores(logits: th.Tensor, y: th.Tensor) -> dict[str, float]:
 def probe(train, val, siamese: bool, steps: int, seed: int) -> dict[str, dict[str, float]]:
     th.manual_seed(seed)
     d = train[0].shape[1]
-    net = nn.Sequential(nn.Linear((4 if siamese else 2) * d, 256), nn.ReLU(), nn.Linear(256, 128), nn.ReLU(), nn.Linear(128, 1))
+    width = (4 if siamese else 2) * d
+    net = nn.Sequential(nn.Linear(width, 256), nn.ReLU(), nn.Linear(256, 128), nn.ReLU(), nn.Linear(128, 1))
     opt = th.optim.Adam(net.parameters(), lr=1e-3)
 
     def inputs(states, views, targets):
