@@ -50,7 +50,9 @@ def main() -> None:
             group = (
                 "goal"
                 if info["oracle_shortest_actions"] >> STOP & 1
-                else "goal object in front, not a goal" if info["goal_in_views"] & 1 else "other"
+                else "goal object in front, not a goal"
+                if info["goal_in_views"] & 1
+                else "other"
             )
             groups[group].append(float(probs[STOP]))
             stops[group] += action == STOP
