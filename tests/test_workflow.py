@@ -80,17 +80,20 @@ def test_train_errors_name_the_input(tmp_path):
         parse_policy_kwargs("dict(a=")
 
 
+# the zoo config of each Table I row
+TABLE_I_CONFIGS = {
+    "infonav_a2c.yml": "Ours",
+    "ours_noval.yml": "Ours-NoVal",
+    "ours_froview.yml": "Ours-FroView",
+    "ours_nogen.yml": "Ours-NoGen",
+    "ours_vallinagen.yml": "Ours-VallinaGen",
+    "td_a3c.yml": "TD-A3C",
+    "td_a3c_bc.yml": "TD-A3C(BC)",
+}
+
+
 def test_zoo_configs_are_the_table_i_rows():
-    rows = {
-        "infonav_a2c.yml": "Ours",
-        "ours_noval.yml": "Ours-NoVal",
-        "ours_froview.yml": "Ours-FroView",
-        "ours_nogen.yml": "Ours-NoGen",
-        "ours_vallinagen.yml": "Ours-VallinaGen",
-        "td_a3c.yml": "TD-A3C",
-        "td_a3c_bc.yml": "TD-A3C(BC)",
-    }
-    for name, row in rows.items():
+    for name, row in TABLE_I_CONFIGS.items():
         for env_id, hp in yaml.safe_load(resolve_config_path(name).read_text()).items():
             assert hp["n_steps"] == 10 and hp["gae_lambda"] == 1.0, (name, env_id)
             # the paper's learning rate, but for the CPU budget of the embedded dataset
@@ -112,9 +115,9 @@ def test_synthhouse_table_i_rows_differ_from_ours_only_by_their_change():
     ours_kwargs = parse_policy_kwargs(ours["policy_kwargs"])
     # what a row may change besides its TABLE_I keys: TD-A3C has no labels, so nothing to replay or see
     also = {"td_a3c.yml": {"visibility_coef": 0.0, "replay_size": 0, "replay_steps": 0}}
-    rows = {"ours_noval.yml": "Ours-NoVal", "ours_froview.yml": "Ours-FroView", "ours_nogen.yml": "Ours-NoGen",
-            "ours_vallinagen.yml": "Ours-VallinaGen", "td_a3c.yml": "TD-A3C", "td_a3c_bc.yml": "TD-A3C(BC)"}
-    for name, row in rows.items():
+    for name, row in TABLE_I_CONFIGS.items():
+        if row == "Ours":
+            continue
         hp, change = section(name), {**TABLE_I[row], **also.get(name, {})}
         kwargs = parse_policy_kwargs(hp.pop("policy_kwargs"))
         expected_kwargs = {**ours_kwargs, **change.get("policy_kwargs", {})}
