@@ -156,9 +156,10 @@ def test_the_curriculum_stage_survives_a_stop_and_resume(tmp_path):
 
     model = InfoNavA2C("MultiInputPolicy", make_env(), n_steps=5, policy_kwargs=dict(state_dim=16, latent_dim=8))
     stop = StopOnSignal(verbose=0)
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN in a job started in the background by a shell
     model.learn(200, callback=[stop, SceneCurriculum(categories, stage_timesteps=[20, 20], verbose=0), SignalAt()])
     assert stop.received == signal.SIGINT and model.num_timesteps == 52
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back
+    assert signal.getsignal(signal.SIGINT) is before  # given back
     model.save(tmp_path / "m.zip")
 
     resumed = InfoNavA2C.load(tmp_path / "m.zip", env=make_env())
