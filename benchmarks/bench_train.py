@@ -1,7 +1,8 @@
 """Training throughput of InfoNavA2C against plain SB3 A2C (not a test; numbers vary by machine).
 
     python benchmarks/bench_train.py [--env InfoNav/SynthHouse-v0] [--n-envs 6] [--steps 1200] [--repeats 5] [--warmup N]
-        [--policy-kwargs "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128))"] [--json FILE]
+        [--policy-kwargs "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128))"]
+        [--algo-kwargs "dict(replay_size=30000, replay_steps=4, visibility_coef=1.0)"] [--json FILE]
 
 Three models train on the same env with the same n_envs and n_steps:
 - InfoNavA2C with InfoNavPolicy and its full loss (f also encodes x^gt_{t+1}, and each distinct image of a
@@ -11,7 +12,10 @@ Three models train on the same env with the same n_envs and n_steps:
 
 The repeats alternate between the models so that a slow phase of a shared machine hits all alike; the
 report is the median samples/s of each, the ratios, the split of InfoNavA2C's time (env, acting forward,
-training forward, backward, optimizer, the rest) and the rollout buffers' bytes per transition.
+training forward, backward, optimizer, replay, the rest) and the rollout buffers' bytes per transition.
+``--algo-kwargs`` passes InfoNavA2C's own settings (replay, the visibility term); the SB3 models have no
+counterpart, so with replay the ratio compares unequal work per sample: what a default run pays against
+plain A2C.
 """
 
 from __future__ import annotations
@@ -50,6 +54,9 @@ def main() -> None:
     )
     p.add_argument("--encoder", default="light")
     p.add_argument("--policy-kwargs", default="dict()", help="InfoNavPolicy / TDA3CPolicy kwargs (a dict expression)")
+    p.add_argument(
+        "--algo-kwargs", default="dict()", help="InfoNavA2C kwargs (a dict expression), e.g. the default config's replay"
+    )
     p.add_argument("--threads", type=int, default=2, help="torch threads")
     p.add_argument("--subproc", action="store_true", help="SubprocVecEnv instead of DummyVecEnv")
     p.add_argument("--device", default="cpu")
@@ -60,13 +67,14 @@ def main() -> None:
     vec_env_cls = SubprocVecEnv if args.subproc else DummyVecEnv
     common = dict(n_steps=args.n_steps, seed=0, device=args.device, learning_rate=1e-4)
     extra = eval(args.policy_kwargs, {"dict": dict})
+    algo_kwargs = eval(args.algo_kwargs, {"dict": dict})
     tda3c_kwargs = {k: v for k, v in extra.items() if k in ("state_dim", "controller_arch")}
 
     def env():
         return make_vec_env(args.env, args.n_envs, seed=0, env_kwargs={"resolution": args.resolution}, vec_env_cls=vec_env_cls)
 
     models = {
-        "InfoNavA2C": InfoNavA2C("MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **common),
+        "InfoNavA2C": InfoNavA2C("MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **common, **algo_kwargs),
         "A2C-MultiInput": A2C("MultiInputPolicy", env(), **common),
         "A2C-TDA3C": A2C(TDA3CPolicy, env(), policy_kwargs={"encoder": args.encoder, **tda3c_kwargs}, **common),
     }
@@ -127,7 +135,8 @@ def main() -> None:
 
 def time_split(model: InfoNavA2C) -> dict[str, float]:
     """Wrap the parts of an InfoNavA2C update with timers; the dict fills as the model learns."""
-    t = {"env": 0.0, "acting forward": 0.0, "training forward": 0.0, "backward": 0.0, "optimizer": 0.0, "rest": 0.0}
+    t = {"env": 0.0, "acting forward": 0.0, "training forward": 0.0, "backward": 0.0, "optimizer": 0.0, "replay": 0.0}
+    t["rest"] = 0.0
     t["total"] = 0.0
 
     def timed(fn, key):
@@ -150,9 +159,9 @@ def time_split(model: InfoNavA2C) -> dict[str, float]:
 
     def train_wrapper():
         t0 = time.perf_counter()
-        before = t["training forward"] + t["optimizer"]
+        before = t["training forward"] + t["optimizer"] + t["replay"]
         train()
-        t["backward"] += time.perf_counter() - t0 - (t["training forward"] + t["optimizer"] - before)
+        t["backward"] += time.perf_counter() - t0 - (t["training forward"] + t["optimizer"] + t["replay"] - before)
 
     def learn_wrapper(*a, **k):
         t0 = time.perf_counter()
@@ -161,6 +170,17 @@ def time_split(model: InfoNavA2C) -> dict[str, float]:
         t["rest"] = t["total"] - sum(v for key, v in t.items() if key not in ("total", "rest"))
         return out
 
+    def replay_wrapper(*a, **k):
+        # the replay's forward, backward and optimizer steps all count as replay
+        t0, optimizer_before = time.perf_counter(), t["optimizer"]
+        try:
+            return replay(*a, **k)
+        finally:
+            t["optimizer"] = optimizer_before
+            t["replay"] += time.perf_counter() - t0
+
+    replay = model._replay
+    model._replay = replay_wrapper
     model.train = train_wrapper
     model.learn = learn_wrapper
     return t

@@ -23,6 +23,7 @@ the same objective as ``"mean"`` with beta * state_dim and gamma * latent_dim.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -136,6 +137,11 @@ class InfoNavA2C(A2C):
         and policy-gradient terms are not replayed. Needs a frozen f (``policy_kwargs=dict(freeze_encoder=True)``):
         the replay keeps f's states, not the images
     :param replay_batch_size: transitions per replayed gradient step
+    :param autocast: ``"bfloat16"`` runs the policy's passes of the updates (the rollout's and the replayed ones)
+        under :func:`torch.autocast`, so that their matrix products and those of the backward pass are in bfloat16
+        while the parameters, the optimizer and acting stay in float32. A replay step of the default SynthHouse
+        model is about 1.9x faster on a CPU with AMX or AVX-512 BF16 (see README "Performance"), slower on one
+        without. None (default): float32 throughout
     :param max_grad_norm: gradient clipping
     :param rms_prop_eps: RMSprop epsilon
     :param use_rms_prop: RMSprop (alpha 0.99), as the paper; False uses Adam
@@ -176,6 +182,7 @@ class InfoNavA2C(A2C):
         replay_size: int = 0,
         replay_steps: int = 0,
         replay_batch_size: int = 256,
+        autocast: str | None = None,
         max_grad_norm: float = 0.5,
         rms_prop_eps: float = 1e-5,
         use_rms_prop: bool = True,
@@ -205,6 +212,9 @@ class InfoNavA2C(A2C):
             int(replay_batch_size),
         )
         self.replay: LabelledReplay | None = None
+        if autocast not in (None, "bfloat16"):
+            raise ValueError(f"autocast must be None (float32) or 'bfloat16', got {autocast!r}")
+        self.autocast = autocast
         # saved with the model, so that a later version can tell a file it cannot read (validation.check_model_file)
         self.sb3_infonav_version, self.sb3_infonav_format = _package_version(), SAVE_FORMAT
         #: where the model is saved when a loss term turns NaN or inf (None: the logger's folder, else the working one)
@@ -399,13 +409,15 @@ class InfoNavA2C(A2C):
         """
         actions = batch.actions.long().flatten()
         a_gt = batch.oracle_actions.long()
-        out = self.policy.evaluate_labelled(
-            batch.observations,
-            actions,
-            a_gt,
-            batch.oracle_next_views if self.recon_coef else None,
-            detach_target=self.detach_recon_target,
-        )
+        with self._autocast():
+            out = self.policy.evaluate_labelled(
+                batch.observations,
+                actions,
+                a_gt,
+                batch.oracle_next_views if self.recon_coef else None,
+                detach_target=self.detach_recon_target,
+            )
+        out = out.float() if self.autocast else out
         values = out.values.flatten()
         supervised = self.supervised_terms(out, batch)
 
@@ -504,10 +516,18 @@ class InfoNavA2C(A2C):
         assert self.replay is not None
         sample = self.replay.sample(self.replay_batch_size)
         a_gt = sample.oracle_actions
-        out = self.policy.evaluate_features(sample.features, a_gt.clamp(min=0), a_gt, sample.target_states)
-        terms = self.supervised_terms(out, sample)
+        with self._autocast():
+            out = self.policy.evaluate_features(sample.features, a_gt.clamp(min=0), a_gt, sample.target_states)
+        terms = self.supervised_terms(out.float() if self.autocast else out, sample)
         self._optimize(self.weighted_terms(terms))
         return terms
+
+    def _autocast(self) -> th.autocast | contextlib.nullcontext[None]:
+        """The context of an update's pass of the policy: bfloat16 autocast, or nothing (see ``autocast``); the loss
+        terms are computed outside it, in float32."""
+        if self.autocast is None:
+            return contextlib.nullcontext()
+        return th.autocast(self.device.type, dtype=th.bfloat16)
 
     def _optimize(self, weighted: dict[str, th.Tensor]) -> th.Tensor:
         """Sum the weighted terms, and take one clipped optimizer step on the sum (stopping on a non-finite one)."""

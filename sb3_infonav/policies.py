@@ -10,6 +10,7 @@ The Table I ablations are kwargs of :class:`InfoNavPolicy` (see :data:`ABLATIONS
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,6 +56,36 @@ class LabelledEvaluation:
     target_state: th.Tensor | None = None
     goal_logits: th.Tensor | None = None
 
+    def float(self) -> LabelledEvaluation:
+        """The same outputs in float32 (a pass under bfloat16 autocast gives bfloat16 ones), so that the loss terms
+        are computed in full precision; gradients flow back through the casts."""
+        return _to_float32(self)
+
+
+def _to_float32(value: Any) -> Any:
+    if isinstance(value, th.Tensor):
+        return value.float() if value.is_floating_point() else value
+    if isinstance(value, tuple):
+        return tuple(_to_float32(v) for v in value)
+    if dataclasses.is_dataclass(value):
+        return dataclasses.replace(value, **{f.name: _to_float32(getattr(value, f.name)) for f in dataclasses.fields(value)})
+    return value
+
+
+def _fused_adam_kwargs(optimizer_class: type[th.optim.Optimizer], optimizer_kwargs: dict[str, Any] | None) -> dict[str, Any] | None:
+    """Adam's kwargs with the fused kernel switched on, unless the caller chose an implementation.
+
+    The same update (one kernel over all parameters instead of a dozen small ops per tensor, which on a CPU
+    take 13% of a replay step); SB3's eps of 1e-5 for Adam is kept, as SB3 sets it only when no kwargs are given.
+    """
+    if optimizer_class not in (th.optim.Adam, th.optim.AdamW):
+        return optimizer_kwargs
+    if optimizer_kwargs is None:
+        optimizer_kwargs = {"eps": 1e-5} if optimizer_class is th.optim.Adam else {}
+    if "fused" in optimizer_kwargs or "foreach" in optimizer_kwargs:
+        return optimizer_kwargs
+    return {**optimizer_kwargs, "fused": True}
+
 
 class _SharedEncoderPolicy(ActorCriticPolicy):
     """An actor-critic over one :class:`InfoNavExtractor`, shared by the actor and the critic (encode once)."""
@@ -83,6 +114,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         if kwargs.pop("share_features_extractor", True) is not True:
             raise ValueError(f"{type(self).__name__} shares f between actor and critic (the paper's shared layers)")
         kwargs.pop("net_arch", None)  # the architecture is given by controller_arch
+        kwargs["optimizer_kwargs"] = _fused_adam_kwargs(kwargs.get("optimizer_class", th.optim.Adam), kwargs.get("optimizer_kwargs"))
         self.encoder, self.state_dim, self.controller_arch = encoder, state_dim, tuple(controller_arch)
         self.freeze_encoder, self.thumbnail, self.fusion = freeze_encoder, thumbnail, fusion
         features_extractor_kwargs = {

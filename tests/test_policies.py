@@ -268,3 +268,28 @@ def test_unknown_fusion_and_negative_thumbnail_are_clear_errors():
         make_model(dict(fusion="sum"))
     with pytest.raises(ValueError, match="thumbnail must be >= 0"):
         make_model(dict(thumbnail=-1))
+
+
+def test_adam_is_fused_with_sb3s_eps_and_takes_the_same_steps_as_the_per_tensor_adam():
+    model = make_model(use_rms_prop=False)
+    opt = model.policy.optimizer
+    assert isinstance(opt, th.optim.Adam) and opt.defaults["fused"] and opt.defaults["eps"] == 1e-5
+    # a caller's choice of implementation is kept, and RMSprop (the paper's) is left alone
+    chosen = make_model(dict(optimizer_kwargs=dict(foreach=True)), use_rms_prop=False).policy.optimizer
+    assert chosen.defaults["foreach"] and not chosen.defaults.get("fused")
+    assert isinstance(make_model().policy.optimizer, th.optim.RMSprop)
+
+    per_tensor = make_model(use_rms_prop=False)  # the same seed: the same initial parameters
+    start = [p.detach().clone() for p in model.policy.parameters()]
+    assert all(th.equal(a, b) for a, b in zip(start, per_tensor.policy.parameters()))
+    per_tensor.policy.optimizer = th.optim.Adam(per_tensor.policy.parameters(), lr=1e-3, eps=1e-5, foreach=False)
+    batch = labelled_batch(model)
+    for m in (model, per_tensor):
+        m.policy.optimizer.param_groups[0]["lr"] = 1e-3
+        m.policy.set_training_mode(False)  # no spectral-norm power iteration: the same passes in both
+        th.manual_seed(1)  # the same samples of z
+        for _ in range(3):
+            m._optimize(m.weighted_terms(m.loss_terms(batch)))
+    for (name, a), b in zip(model.policy.named_parameters(), per_tensor.policy.parameters()):
+        assert th.allclose(a, b, atol=1e-6), name
+    assert any(not th.equal(a, b) for a, b in zip(start, model.policy.parameters()))  # the steps were taken

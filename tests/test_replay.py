@@ -99,3 +99,28 @@ def test_replay_fits_the_oracle_faster_per_env_step():
     replayed, model = accuracy(replay_size=2000, replay_steps=4, replay_batch_size=64)
     print(f"oracle accuracy after 60 rollouts: plain {plain:.2f}, replay {replayed:.2f}")
     assert replayed > plain
+
+
+def test_bfloat16_autocast_gives_the_float32_terms_to_bfloat16_precision_and_learns():
+    with pytest.raises(ValueError, match="autocast must be None"):
+        make_model(autocast="float16")
+    model = make_model(replay_size=1000, replay_steps=2, replay_batch_size=16, autocast="bfloat16", visibility_coef=1.0)
+    model.learn(3 * 16)
+    batch = next(model.rollout_buffer.get(batch_size=None))
+    model.policy.set_training_mode(False)
+    terms = {}
+    for mode in ("bfloat16", None):
+        model.autocast = mode
+        th.manual_seed(0)  # the same samples of z
+        terms[mode] = model.loss_terms(batch)
+    for name in ("ce_loss", "recon_loss", "kl_loss", "visibility_loss", "value_loss"):
+        low, full = getattr(terms["bfloat16"], name), getattr(terms[None], name)
+        assert low.dtype == th.float32 and th.isfinite(low), name  # the terms themselves are computed in float32
+        assert th.allclose(low, full, rtol=0.05, atol=1e-3), (name, low.item(), full.item())
+    # the parameters stay float32 and the replayed steps under autocast still fit the cue
+    model.autocast = "bfloat16"
+    assert all(p.dtype == th.float32 for p in model.policy.parameters())
+    before = model.replay_step()["ce_loss"].item()
+    for _ in range(30):
+        after = model.replay_step()["ce_loss"].item()
+    assert after < before
