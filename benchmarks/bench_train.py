@@ -74,7 +74,9 @@ def main() -> None:
         return make_vec_env(args.env, args.n_envs, seed=0, env_kwargs={"resolution": args.resolution}, vec_env_cls=vec_env_cls)
 
     models = {
-        "InfoNavA2C": InfoNavA2C("MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **common, **algo_kwargs),
+        "InfoNavA2C": InfoNavA2C(
+            "MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **common, **algo_kwargs
+        ),
         "A2C-MultiInput": A2C("MultiInputPolicy", env(), **common),
         "A2C-TDA3C": A2C(TDA3CPolicy, env(), policy_kwargs={"encoder": args.encoder, **tda3c_kwargs}, **common),
     }

@@ -9,8 +9,8 @@ The Table I ablations are kwargs of :class:`InfoNavPolicy` (see :data:`ABLATIONS
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
 import dataclasses
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -72,7 +72,9 @@ def _to_float32(value: Any) -> Any:
     return value
 
 
-def _fused_adam_kwargs(optimizer_class: type[th.optim.Optimizer], optimizer_kwargs: dict[str, Any] | None) -> dict[str, Any] | None:
+def _fused_adam_kwargs(
+    optimizer_class: type[th.optim.Optimizer], optimizer_kwargs: dict[str, Any] | None
+) -> dict[str, Any] | None:
     """Adam's kwargs with the fused kernel switched on, unless the caller chose an implementation.
 
     The same update (one kernel over all parameters instead of a dozen small ops per tensor, which on a CPU
@@ -114,7 +116,9 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         if kwargs.pop("share_features_extractor", True) is not True:
             raise ValueError(f"{type(self).__name__} shares f between actor and critic (the paper's shared layers)")
         kwargs.pop("net_arch", None)  # the architecture is given by controller_arch
-        kwargs["optimizer_kwargs"] = _fused_adam_kwargs(kwargs.get("optimizer_class", th.optim.Adam), kwargs.get("optimizer_kwargs"))
+        kwargs["optimizer_kwargs"] = _fused_adam_kwargs(
+            kwargs.get("optimizer_class", th.optim.Adam), kwargs.get("optimizer_kwargs")
+        )
         self.encoder, self.state_dim, self.controller_arch = encoder, state_dim, tuple(controller_arch)
         self.freeze_encoder, self.thumbnail, self.fusion = freeze_encoder, thumbnail, fusion
         features_extractor_kwargs = {
