@@ -3,8 +3,9 @@
     python benchmarks/results_table.py --row "Ours=runs/eval/default_s*/test_{targets}" \\
         --row "TD-A3C(BC)=runs/eval/td_a3c_bc_s*/test_{targets}" --json docs/results/synthhouse_results.json
 
-Each ``--row NAME=PATTERN`` names a glob of evaluation directories (their ``metrics.json``) with ``{targets}``
-standing for known / novel. Values are % over the 250 tasks of each list; ``±`` is the standard deviation over
+Each ``--row NAME=PATTERN[,PATTERN...]`` names globs of evaluation directories (their ``metrics.json``) or of
+metrics files (the committed ``docs/results/runs/RUN/test_{targets}_metrics.json``), with ``{targets}`` standing
+for known / novel. Values are % over the 250 tasks of each list; ``±`` is the standard deviation over
 seeds (population, ddof 0), absent with one seed.
 """
 
@@ -32,7 +33,7 @@ METRICS = [
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--row", action="append", required=True, help="NAME=GLOB with {targets}")
+    p.add_argument("--row", action="append", required=True, help="NAME=GLOB[,GLOB...] with {targets}")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     out: dict = {}
@@ -41,8 +42,9 @@ def main() -> None:
     for targets in ("known", "novel"):
         for spec in args.row:
             name, pattern = spec.split("=", 1)
-            dirs = sorted(glob.glob(pattern.format(targets=targets)))
-            docs = [json.loads((Path(d) / "metrics.json").read_text()) for d in dirs]
+            found = sorted(p for part in pattern.split(",") for p in glob.glob(part.format(targets=targets)))
+            # an evaluation directory (its metrics.json) or a metrics file itself (docs/results/runs/*/test_*_metrics.json)
+            docs = [json.loads((Path(f) if f.endswith(".json") else Path(f) / "metrics.json").read_text()) for f in found]
             if not docs:
                 continue
             cells, values = [], {}
