@@ -75,7 +75,7 @@ def main() -> None:
 
     models = {
         "InfoNavA2C": InfoNavA2C(
-            "MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **common, **algo_kwargs
+            "MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **{**common, **algo_kwargs}
         ),
         "A2C-MultiInput": A2C("MultiInputPolicy", env(), **common),
         "A2C-TDA3C": A2C(TDA3CPolicy, env(), policy_kwargs={"encoder": args.encoder, **tda3c_kwargs}, **common),
