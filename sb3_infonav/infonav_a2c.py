@@ -140,8 +140,8 @@ class InfoNavA2C(A2C):
     :param autocast: ``"bfloat16"`` runs the policy's passes of the updates (the rollout's and the replayed ones)
         under :func:`torch.autocast`, so that their matrix products and those of the backward pass are in bfloat16
         while the parameters, the optimizer and acting stay in float32. A replay step of the default SynthHouse
-        model is about 1.9x faster on a CPU with AMX or AVX-512 BF16 (see README "Performance"), slower on one
-        without. None (default): float32 throughout
+        model is about 1.6x faster on a CPU with AMX or AVX-512 BF16 (``benchmarks/bench_replay_step.py``), slower
+        on one without; its effect on learning is not measured yet. None (default): float32 throughout
     :param max_grad_norm: gradient clipping
     :param rms_prop_eps: RMSprop epsilon
     :param use_rms_prop: RMSprop (alpha 0.99), as the paper; False uses Adam

@@ -77,8 +77,9 @@ def _fused_adam_kwargs(
 ) -> dict[str, Any] | None:
     """Adam's kwargs with the fused kernel switched on, unless the caller chose an implementation.
 
-    The same update (one kernel over all parameters instead of a dozen small ops per tensor, which on a CPU
-    take 13% of a replay step); SB3's eps of 1e-5 for Adam is kept, as SB3 sets it only when no kwargs are given.
+    The same update in one kernel over all parameters instead of a dozen small ops per tensor (a replay step on
+    a CPU is 1.28x faster, ``benchmarks/bench_replay_step.py``); SB3's eps of 1e-5 for Adam is kept, as SB3 sets
+    it only when no kwargs are given.
     """
     if optimizer_class not in (th.optim.Adam, th.optim.AdamW):
         return optimizer_kwargs
