@@ -137,9 +137,8 @@ def main() -> None:
 
 def time_split(model: InfoNavA2C) -> dict[str, float]:
     """Wrap the parts of an InfoNavA2C update with timers; the dict fills as the model learns."""
-    t = {"env": 0.0, "acting forward": 0.0, "training forward": 0.0, "backward": 0.0, "optimizer": 0.0, "replay": 0.0}
-    t["rest"] = 0.0
-    t["total"] = 0.0
+    parts = ("env", "acting forward", "training forward", "backward", "optimizer", "replay", "rest", "total")
+    t = dict.fromkeys(parts, 0.0)
 
     def timed(fn, key):
         def wrapper(*a, **k):
