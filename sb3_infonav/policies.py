@@ -110,6 +110,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         freeze_encoder: bool = False,
         thumbnail: int = 0,
         fusion: str = "concat",
+        state_dropout: float = 0.0,
         **kwargs: Any,
     ) -> None:
         if not isinstance(action_space, spaces.Discrete):
@@ -122,6 +123,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         )
         self.encoder, self.state_dim, self.controller_arch = encoder, state_dim, tuple(controller_arch)
         self.freeze_encoder, self.thumbnail, self.fusion = freeze_encoder, thumbnail, fusion
+        self.state_dropout = state_dropout
         features_extractor_kwargs = {
             **(features_extractor_kwargs or {}),
             "encoder": encoder,
@@ -152,6 +154,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             freeze_encoder=self.freeze_encoder,
             thumbnail=self.thumbnail,
             fusion=self.fusion,
+            state_dropout=self.state_dropout,
         )
         return data
 
@@ -264,6 +267,8 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         see :class:`~sb3_infonav.torch_layers.InfoNavExtractor`)
     :param fusion: ``"concat"`` (the paper) or ``"match"`` (with the product and absolute difference of each
         view and goal state; see :class:`~sb3_infonav.torch_layers.ViewTargetFusion`)
+    :param state_dropout: share of the state dimensions hidden from each training sample, views and goal alike
+        (see :class:`~sb3_infonav.torch_layers.StateDropout`; 0, the paper: none)
     :param features_extractor_class: the extractor holding f
     :param features_extractor_kwargs: more kwargs for it
     :param kwargs: the remaining :class:`~stable_baselines3.common.policies.ActorCriticPolicy` kwargs
@@ -321,6 +326,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             linear_generator=self.linear_generator,
             embed_prior_action=self.embed_prior_action,
             fusion=self.fusion,
+            state_dropout=self.state_dropout,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
@@ -405,7 +411,9 @@ class TDA3CPolicy(_SharedEncoderPolicy):
         )
 
     def _build_mlp_extractor(self) -> None:
-        self.mlp_extractor = TargetDrivenModule(self.features_extractor, self.controller_arch, self.activation_fn, self.fusion)
+        self.mlp_extractor = TargetDrivenModule(
+            self.features_extractor, self.controller_arch, self.activation_fn, self.fusion, self.state_dropout
+        )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

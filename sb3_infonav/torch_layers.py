@@ -364,6 +364,33 @@ def split_features(features: th.Tensor, layout: tuple[int, int, int]) -> tuple[t
 FUSIONS = ("concat", "match")
 
 
+class StateDropout(nn.Module):
+    """Dropout of state dimensions, one mask per sample shared by its views and its goal (training mode only).
+
+    Independent masks would corrupt the comparison of a view with the goal (``|v - g|`` of a dimension dropped in
+    one of them only); a shared mask hides a dimension from the whole sample, so that the model cannot lean on a
+    few dimensions of the training houses' states.
+
+    :param p: probability of hiding a dimension (0: identity)
+    """
+
+    def __init__(self, p: float = 0.0) -> None:
+        super().__init__()
+        if not 0.0 <= p < 1.0:
+            raise ValueError(f"state_dropout must be in [0, 1), got {p!r}")
+        self.p = float(p)
+
+    def forward(self, views: th.Tensor, goal: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        if not self.training or self.p == 0.0:
+            return views, goal
+        keep = th.empty(views.shape[0], 1, views.shape[2], dtype=views.dtype, device=views.device)
+        keep.bernoulli_(1.0 - self.p).div_(1.0 - self.p)
+        return views * keep, goal * keep[:, 0]
+
+    def extra_repr(self) -> str:
+        return f"p={self.p}"
+
+
 class ViewTargetFusion(nn.Module):
     """Fig. 6(b): each view state concatenated with the goal state, a shared MLP, the results concatenated.
 
@@ -470,6 +497,7 @@ class ImaginationModule(nn.Module):
     :param embed_prior_action: embed the one-hot a^gt_t to a state-sized vector before the prior reads it, as the
         authors' code does (a raw 7-d one-hot among 519 inputs); False concatenates the one-hot itself
     :param fusion: how each view state is joined with the goal state (see :class:`ViewTargetFusion`)
+    :param state_dropout: hide this share of the state dimensions of each training sample (see :class:`StateDropout`)
     """
 
     def __init__(
@@ -484,6 +512,7 @@ class ImaginationModule(nn.Module):
         linear_generator: bool = True,
         embed_prior_action: bool = True,
         fusion: str = "concat",
+        state_dropout: float = 0.0,
     ) -> None:
         super().__init__()
         if generator not in ("stochastic", "deterministic"):
@@ -495,6 +524,7 @@ class ImaginationModule(nn.Module):
         s, fused_dim = extractor.state_dim, extractor.n_views * extractor.state_dim
         self.layout = extractor.layout
         self.n_actions, self.stochastic, self.conditional_prior = n_actions, generator == "stochastic", prior == "conditional"
+        self.state_dropout = StateDropout(state_dropout)
         self.fusion = ViewTargetFusion(s, activation_fn, fusion)
         self.posterior: DiagonalGaussian | None = None
         self.prior: DiagonalGaussian | None = None
@@ -523,6 +553,7 @@ class ImaginationModule(nn.Module):
         :param deterministic: take z as the posterior mean instead of a sample (test time)
         """
         views, goal, prev = split_features(features, self.layout)
+        views, goal = self.state_dropout(views, goal)
         front = views[:, 0]
         fused = self.fusion(views, goal)
         goal_logits = None if oracle_actions is None else self.fusion.goal_logits(fused)
@@ -565,6 +596,7 @@ class TargetDrivenModule(nn.Module):
     :param controller_arch: hidden widths of the controller
     :param activation_fn: activation of the MLPs
     :param fusion: how each view state is joined with the goal state (see :class:`ViewTargetFusion`)
+    :param state_dropout: hide this share of the state dimensions of each training sample (see :class:`StateDropout`)
     """
 
     def __init__(
@@ -573,10 +605,12 @@ class TargetDrivenModule(nn.Module):
         controller_arch: Sequence[int] = (1024, 512, 256),
         activation_fn: type[nn.Module] = nn.ReLU,
         fusion: str = "concat",
+        state_dropout: float = 0.0,
     ) -> None:
         super().__init__()
         s = extractor.state_dim
         self.layout = extractor.layout
+        self.state_dropout = StateDropout(state_dropout)
         self.fusion = ViewTargetFusion(s, activation_fn, fusion)
         self.joint = mlp(extractor.n_views * s, [2 * s, s], activation_fn)
         self.controller = Controller(s, extractor.n_prev, controller_arch, activation_fn)
@@ -588,6 +622,7 @@ class TargetDrivenModule(nn.Module):
     def forward_labelled(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """The latent and the per-view goal-visibility logits."""
         views, goal, prev = split_features(features, self.layout)
+        views, goal = self.state_dropout(views, goal)
         fused = self.fusion(views, goal)
         return self.controller(views[:, 0], self.joint(fused), prev), self.fusion.goal_logits(fused)
 

@@ -293,3 +293,41 @@ def test_adam_is_fused_with_sb3s_eps_and_takes_the_same_steps_as_the_per_tensor_
     for (name, a), b in zip(model.policy.named_parameters(), per_tensor.policy.parameters()):
         assert th.allclose(a, b, atol=1e-6), name
     assert any(not th.equal(a, b) for a, b in zip(start, model.policy.parameters()))  # the steps were taken
+
+
+@pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
+def test_state_dropout_hides_the_same_dimensions_of_views_and_goal_and_only_in_training(tmp_path, policy):
+    model = make_model(dict(thumbnail=4, fusion="match", freeze_encoder=True, state_dropout=0.5), policy=policy)
+    plain = make_model(dict(thumbnail=4, fusion="match", freeze_encoder=True), policy=policy)  # same seed, same weights
+    module = model.policy.mlp_extractor
+    # one mask per sample, shared by its views and its goal: where all four views are the goal, |v - g| stays 0
+    goal = th.rand(64, 16) + 0.5
+    module.train()
+    views, dropped_goal = module.state_dropout(goal.unsqueeze(1).expand(64, 4, 16), goal)
+    assert th.equal(views, dropped_goal.unsqueeze(1).expand_as(views))
+    hidden = dropped_goal == 0
+    assert 0.3 < hidden.float().mean() < 0.7 and th.allclose(dropped_goal[~hidden], 2 * goal[~hidden])
+    # acting and evaluation (eval mode) see the whole state: the same outputs as without dropout
+    obs = model.policy.obs_to_tensor(_obs_batch(8))[0]
+    for m in (model, plain):
+        m.policy.set_training_mode(False)
+    with th.no_grad():
+        logits = []
+        for m in (model, plain):
+            th.manual_seed(0)  # the same samples of z
+            logits.append(m.policy.get_distribution(obs).distribution.logits)
+        th.testing.assert_close(*logits)
+        model.policy.set_training_mode(True)
+        plain.policy.set_training_mode(True)
+        th.manual_seed(0)
+        a = model.policy.evaluate_actions(obs, th.zeros(8))[0]
+        th.manual_seed(0)
+        b = plain.policy.evaluate_actions(obs, th.zeros(8))[0]
+    assert not th.allclose(a, b)  # training passes do drop
+    model.save(tmp_path / "model.zip")
+    assert InfoNavA2C.load(tmp_path / "model.zip", device="cpu").policy.mlp_extractor.state_dropout.p == 0.5
+
+
+def test_state_dropout_outside_0_1_is_a_clear_error():
+    with pytest.raises(ValueError, match=r"state_dropout must be in \[0, 1\), got 1.0"):
+        make_model(dict(state_dropout=1.0))
