@@ -189,6 +189,40 @@ class LabelledReplay:
         self.full = self.full or self.pos + n >= self.size
         self.pos = (self.pos + n) % self.size
 
+    def state_dict(self) -> dict[str, Any]:
+        """The stored transitions and the write position (what :meth:`load_state_dict` restores)."""
+        n = len(self)
+        arrays = {
+            "features": self.features[:n],
+            "target_states": None if self.target_states is None else self.target_states[:n],
+            "oracle_actions": self.oracle_actions[:n],
+            "oracle_shortest_actions": self.oracle_shortest_actions[:n],
+            "goal_in_views": self.goal_in_views[:n],
+        }
+        return {"size": self.size, "pos": self.pos, "full": self.full, **{k: _cpu(v) for k, v in arrays.items()}}
+
+    def load_state_dict(self, state: dict[str, Any], source: str = "the replay state") -> None:
+        """Restore transitions saved by :meth:`state_dict` from a replay of the same size and feature layout.
+
+        :param state: what :meth:`state_dict` returned
+        :param source: what the state was read from, for the error messages
+        """
+        features, targets = state["features"], state["target_states"]
+        expected = (self.size, self.features.shape[1], None if self.target_states is None else self.target_states.shape[1])
+        found = (state["size"], features.shape[1], None if targets is None else targets.shape[1])
+        if found != expected:
+            raise ValueError(
+                f"{source} holds a replay of (size, feature size, target state size) {found}; "
+                f"this model's replay is {expected} (same replay_size, policy_kwargs and recon_coef needed)"
+            )
+        n = len(features)
+        self.features[:n] = features.to(self.features.device)
+        if self.target_states is not None:
+            self.target_states[:n] = targets.to(self.target_states.device)
+        for key in ("oracle_actions", "oracle_shortest_actions", "goal_in_views"):
+            getattr(self, key)[:n] = state[key].to(self.features.device)
+        self.pos, self.full = int(state["pos"]), bool(state["full"])
+
     def sample(self, batch_size: int) -> LabelledReplaySamples:
         """``batch_size`` transitions drawn uniformly with replacement (torch's global generator, which SB3 seeds)."""
         rows = th.randint(len(self), (batch_size,), device=self.features.device)
@@ -199,3 +233,7 @@ class LabelledReplay:
             self.oracle_shortest_actions[rows],
             self.goal_in_views[rows],
         )
+
+
+def _cpu(value: th.Tensor | None) -> th.Tensor | None:
+    return None if value is None else value.detach().cpu().clone()

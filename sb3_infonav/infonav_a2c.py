@@ -286,8 +286,22 @@ class InfoNavA2C(A2C):
         model.sb3_infonav_version, model.sb3_infonav_format = _package_version(), SAVE_FORMAT
         return model
 
+    def save_replay_buffer(self, path: str | Path) -> None:
+        """Save the labelled replay (``replay_size`` > 0) to ``path``, as SB3's off-policy algorithms save theirs: it
+        is not part of the ``.zip``. :meth:`load_replay_buffer` gives it back to a loaded model."""
+        if self.replay is None:
+            raise ValueError("this model keeps no labelled replay (replay_steps=0): there is nothing to save")
+        th.save(self.replay.state_dict(), path)
+
+    def load_replay_buffer(self, path: str | Path) -> None:
+        """Restore a replay saved by :meth:`save_replay_buffer` into this model's (same size and feature layout)."""
+        if self.replay is None:
+            raise ValueError(f"this model keeps no labelled replay (replay_steps=0): {path} cannot be loaded into it")
+        self.replay.load_state_dict(th.load(path, map_location="cpu", weights_only=True), source=str(path))
+
     def _excluded_save_params(self) -> list[str]:
-        # a loaded model starts with an empty replay, and replays once it holds replay_batch_size transitions again
+        # the replay is saved on its own (save_replay_buffer); a loaded model without it starts with an empty replay,
+        # and replays once it holds replay_batch_size transitions again
         return [*super()._excluded_save_params(), "nonfinite_checkpoint_dir", "replay"]
 
     @property

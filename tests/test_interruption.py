@@ -106,6 +106,27 @@ def test_a_signal_mid_update_then_resume_continues_the_same_run(tmp_path, sig):
     assert final.policy.state_dim == 16 and type(final.policy.optimizer).__name__ == "Adam"  # use_rms_prop: false
 
 
+def test_an_interrupted_run_keeps_its_replay_for_resume_and_a_finished_one_removes_it(tmp_path):
+    config, out = tmp_path / "c.yml", tmp_path / "run"
+    replay = "  replay_size: 500\n  replay_steps: 1\n  replay_batch_size: 8\n"
+    config.write_text(CONFIG.replace("controller_arch=(16,))", "controller_arch=(16,), freeze_encoder=True)") + replay)
+    script = tmp_path / "train.py"
+    script.write_text(SIGNAL_IN_UPDATE.format(sig="SIGTERM"))
+    args = ["train", "--env", ENV, "--config", str(config), "--out", str(out), "--no-progress", "--eval-freq", "0"]
+    proc = subprocess.run(
+        [sys.executable, str(script), *args], cwd=tmp_path, capture_output=True, text=True, timeout=300, env=SUB_ENV
+    )
+    assert proc.returncode == 130, proc.stderr
+    kept = InfoNavA2C.load(out / "final_model.zip")
+    kept.load_replay_buffer(out / "replay_buffer.pt")
+    assert len(kept.replay) == 80  # the 4 rollouts of 2 x 10 steps that were trained on
+
+    resumed = _cli(tmp_path, "train", "--resume", str(out), "--no-progress")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "restored 80 labelled transitions to replay from replay_buffer.pt" in resumed.stdout
+    assert not (out / "replay_buffer.pt").exists()  # finished: nothing left to resume
+
+
 def test_a_killed_run_resumes_from_its_newest_checkpoint(tmp_path):
     # SIGKILL (a lost machine) leaves no final_model.zip: the run continues from checkpoints/, not from step 0
     config, out = tmp_path / "c.yml", tmp_path / "run"

@@ -124,3 +124,24 @@ def test_bfloat16_autocast_gives_the_float32_terms_to_bfloat16_precision_and_lea
     for _ in range(30):
         after = model.replay_step()["ce_loss"].item()
     assert after < before
+
+
+def test_a_saved_replay_comes_back_whole_into_a_loaded_model_and_a_mismatch_is_named(tmp_path):
+    model = make_model(replay_size=40, replay_steps=1, replay_batch_size=8)
+    model.learn(4 * 16)  # 64 transitions into a ring of 40: full, the write position inside it
+    assert model.replay.full and model.replay.pos == 24
+    model.save(tmp_path / "model.zip")
+    model.save_replay_buffer(tmp_path / "replay.pt")
+    loaded = InfoNavA2C.load(tmp_path / "model.zip", env=make_vec_env(CueEnv, n_envs=2, seed=0), device="cpu")
+    assert len(loaded.replay) == 0  # not in the .zip
+    loaded.load_replay_buffer(tmp_path / "replay.pt")
+    assert (loaded.replay.pos, loaded.replay.full) == (24, True)
+    for key in ("features", "target_states", "oracle_actions", "oracle_shortest_actions", "goal_in_views"):
+        assert th.equal(getattr(loaded.replay, key), getattr(model.replay, key)), key
+
+    with pytest.raises(ValueError, match=r"replay\.pt holds a replay of .*\(40, .*this model's replay is \(64, "):
+        make_model(replay_size=64, replay_steps=1).load_replay_buffer(tmp_path / "replay.pt")
+    with pytest.raises(ValueError, match="keeps no labelled replay"):
+        make_model().load_replay_buffer(tmp_path / "replay.pt")
+    with pytest.raises(ValueError, match="nothing to save"):
+        make_model().save_replay_buffer(tmp_path / "none.pt")

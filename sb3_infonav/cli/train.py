@@ -8,6 +8,7 @@ A run directory holds everything needed to rerun or resume the experiment::
     RUN/best_model.zip      the best model by validation SR (the paper's model selection)
     RUN/evaluations.json    the validation metrics of every evaluation
     RUN/final_model.zip     the model at the end (or at Ctrl-C; ``--resume RUN`` continues from it)
+    RUN/replay_buffer.pt    after an interruption, the labelled replay (with replay_steps), which --resume restores
 """
 
 from __future__ import annotations
@@ -188,6 +189,9 @@ def check_run(run: dict[str, Any]) -> None:
         check_env_kwargs(run["env"], hp.get(key) or {}, source)
 
 
+REPLAY_FILE = "replay_buffer.pt"  # an interrupted run's labelled replay (InfoNavA2C with replay_steps)
+
+
 def save_atomic(model: Any, path: Path) -> None:
     """Save under a temporary name and rename: a kill while saving leaves the previous file whole."""
     tmp = path.with_name(f".{path.stem}.tmp.zip")
@@ -262,6 +266,30 @@ def resume_point(out: Path) -> Path:
     return saved
 
 
+def keep_replay(model: Any, out: Path, interrupted: bool) -> None:
+    """An interrupted run keeps its labelled replay next to final_model.zip, so that ``--resume`` continues with the
+    same data; a finished run removes it (a few hundred MB for the SynthHouse default)."""
+    path = out / REPLAY_FILE
+    if interrupted and getattr(model, "replay", None) is not None and len(model.replay):
+        tmp = path.with_name(f".{path.name}.tmp")
+        model.save_replay_buffer(tmp)
+        tmp.replace(path)
+    elif not interrupted:
+        path.unlink(missing_ok=True)
+
+
+def restore_replay(model: Any, out: Path, saved: Path) -> None:
+    """Give a resumed model the replay its run kept at the interruption that saved ``saved``."""
+    if getattr(model, "replay", None) is None:
+        return
+    path = out / REPLAY_FILE
+    if saved.name == "final_model.zip" and path.is_file():
+        model.load_replay_buffer(path)
+        print(f"--resume {out}: restored {len(model.replay)} labelled transitions to replay from {path.name}")
+    else:
+        print(f"--resume {out}: no replay kept with {saved.name}; the replay refills from empty")
+
+
 def train(args: argparse.Namespace) -> int:
     if args.resume:
         out = Path(args.resume)
@@ -275,6 +303,7 @@ def train(args: argparse.Namespace) -> int:
         check_run(run)
         env = build_env(run)
         model = algo_class(run["algo"]).load(saved, env=env, device=run["device"], tensorboard_log=str(out / "tb"))
+        restore_replay(model, out, saved)
         remaining = run["n_timesteps"] - model.num_timesteps
         if remaining <= 0:
             print(f"{out}: already trained for {model.num_timesteps} of {run['n_timesteps']} steps")
@@ -315,6 +344,7 @@ def train(args: argparse.Namespace) -> int:
     finally:
         stop.restore()
     save_atomic(model, out / "final_model.zip")
+    keep_replay(model, out, interrupted)
     env.close()
     summary = {"num_timesteps": int(model.num_timesteps), "interrupted": interrupted}
     best = next((c for c in callbacks if hasattr(c, "best_success_rate")), None)
