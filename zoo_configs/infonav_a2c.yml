@@ -25,10 +25,12 @@ InfoNav/SynthHouse-v0:
   # - each state is f(x) with the image average-pooled to 8x8 appended (thumbnail), and each view meets the
   #   target as [v, g, v*g, |v-g|] (fusion="match"): whether a view is the target's then reads their difference,
   #   which carries over to unseen houses (stop-probe val AUC 0.79 -> 0.86; test SR in README "Results");
-  # - 400k steps: validation SR plateaus after about 250k while training-house SR keeps rising (over-fitting),
-  #   and best_model.zip is taken by validation SR.
+  # - state_dropout=0.2: in each training sample a fifth of the state dimensions are hidden, one mask for the views
+  #   and the goal, against the over-fitting of the 32 training houses (test SR in README "Results");
+  # - 250k steps, the budget of the runs that measured it (without dropout, validation SR plateaued after about
+  #   250k while training-house SR kept rising); best_model.zip is taken by validation SR.
   n_envs: 6
-  n_timesteps: !!float 400000
+  n_timesteps: !!float 250000
   policy: MultiInputPolicy
   n_steps: 10
   learning_rate: 0.0005
@@ -46,7 +48,7 @@ InfoNav/SynthHouse-v0:
   replay_size: 30000
   replay_steps: 4
   replay_batch_size: 256
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match')"
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', state_dropout=0.2)"
   pretrain_encoder:
     epochs: 16
     geometry_coef: 1.0

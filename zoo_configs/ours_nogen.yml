@@ -12,7 +12,7 @@
 InfoNav/SynthHouse-v0:
   # As infonav_a2c.yml (the CPU default), except: policy_kwargs generator='deterministic' (no latent, no KL).
   n_envs: 6
-  n_timesteps: !!float 400000
+  n_timesteps: !!float 250000
   policy: MultiInputPolicy
   n_steps: 10
   learning_rate: 0.0005
@@ -30,7 +30,7 @@ InfoNav/SynthHouse-v0:
   replay_size: 30000
   replay_steps: 4
   replay_batch_size: 256
-  policy_kwargs: "dict(generator='deterministic', state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match')"
+  policy_kwargs: "dict(generator='deterministic', state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', state_dropout=0.2)"
   pretrain_encoder:
     epochs: 16
     geometry_coef: 1.0

@@ -13,7 +13,7 @@ InfoNav/SynthHouse-v0:
   # As infonav_a2c.yml (the CPU default), except: TDA3CPolicy, the policy gradient only: no oracle labels (no cross-
   # entropy, visibility term or replay), an entropy bonus of 0.01.
   n_envs: 6
-  n_timesteps: !!float 400000
+  n_timesteps: !!float 250000
   policy: TDA3CPolicy
   n_steps: 10
   learning_rate: 0.0005
@@ -31,7 +31,7 @@ InfoNav/SynthHouse-v0:
   replay_size: 0
   replay_steps: 0
   replay_batch_size: 256
-  policy_kwargs: "dict(state_dim=256, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match')"
+  policy_kwargs: "dict(state_dim=256, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', state_dropout=0.2)"
   pretrain_encoder:
     epochs: 16
     geometry_coef: 1.0
