@@ -150,6 +150,10 @@ class LabelledReplaySamples(NamedTuple):
     goal_in_views: th.Tensor
 
 
+#: the oracle labels a replayed transition keeps beside its features
+_LABEL_KEYS = ("oracle_actions", "oracle_shortest_actions", "goal_in_views")
+
+
 class LabelledReplay:
     """The last ``size`` labelled transitions, kept as the states of a frozen f: the supervised terms (the cross-entropy
     to the shortest actions, the reconstruction, the KL, goal visibility) read only the state and its oracle labels,
@@ -192,14 +196,10 @@ class LabelledReplay:
     def state_dict(self) -> dict[str, Any]:
         """The stored transitions and the write position (what :meth:`load_state_dict` restores)."""
         n = len(self)
-        arrays = {
-            "features": self.features[:n],
-            "target_states": None if self.target_states is None else self.target_states[:n],
-            "oracle_actions": self.oracle_actions[:n],
-            "oracle_shortest_actions": self.oracle_shortest_actions[:n],
-            "goal_in_views": self.goal_in_views[:n],
-        }
-        return {"size": self.size, "pos": self.pos, "full": self.full, **{k: _cpu(v) for k, v in arrays.items()}}
+        arrays = {k: getattr(self, k) for k in ("features", "target_states", *_LABEL_KEYS)}
+        # copies of the filled rows: saving a slice would write its whole storage
+        rows = {k: None if v is None else v[:n].detach().cpu().clone() for k, v in arrays.items()}
+        return {"size": self.size, "pos": self.pos, "full": self.full, **rows}
 
     def load_state_dict(self, state: dict[str, Any], source: str = "the replay state") -> None:
         """Restore transitions saved by :meth:`state_dict` from a replay of the same size and feature layout.
@@ -219,7 +219,7 @@ class LabelledReplay:
         self.features[:n] = features.to(self.features.device)
         if self.target_states is not None:
             self.target_states[:n] = targets.to(self.target_states.device)
-        for key in ("oracle_actions", "oracle_shortest_actions", "goal_in_views"):
+        for key in _LABEL_KEYS:
             getattr(self, key)[:n] = state[key].to(self.features.device)
         self.pos, self.full = int(state["pos"]), bool(state["full"])
 
@@ -233,7 +233,3 @@ class LabelledReplay:
             self.oracle_shortest_actions[rows],
             self.goal_in_views[rows],
         )
-
-
-def _cpu(value: th.Tensor | None) -> th.Tensor | None:
-    return None if value is None else value.detach().cpu().clone()
