@@ -93,11 +93,16 @@ def test_a_signal_mid_update_then_resume_continues_the_same_run(tmp_path, sig):
     # the 4th update ran to its end (every parameter's optimizer state has 4 steps); the rollout after it was dropped
     assert stopped._n_updates == 4 and _optimizer_steps(stopped) == {4}
     assert stopped.num_timesteps == 82  # 4 rollouts of 20 steps and the step that saw the signal
-    assert json.loads((out / "train_summary.json").read_text()) == {"num_timesteps": 82, "interrupted": True}
+    summary = json.loads((out / "train_summary.json").read_text())
+    assert summary.keys() == {"num_timesteps", "interrupted", "wall_time_s"}
+    assert (summary["num_timesteps"], summary["interrupted"]) == (82, True) and summary["wall_time_s"] > 0
 
+    # the run's wall-clock time adds up over the invocations: say the first had taken an hour
+    (out / "train_summary.json").write_text(json.dumps({**summary, "wall_time_s": 3600.0}))
     resumed = _cli(tmp_path, "train", "--resume", str(out), "--no-progress")
     assert resumed.returncode == 0, resumed.stderr
     final = InfoNavA2C.load(out / "final_model.zip")
+    assert 3600 < json.loads((out / "train_summary.json").read_text())["wall_time_s"] < 3600 + 300
     assert final.num_timesteps == 82 + 6 * 20  # the same step count, carried on to n_timesteps (200)
     assert final._n_updates == 10 and _optimizer_steps(final) == {10}  # the optimizer state carried on too
     hp = yaml.safe_load(config.read_text())[ENV]

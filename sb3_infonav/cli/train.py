@@ -9,6 +9,8 @@ A run directory holds everything needed to rerun or resume the experiment::
     RUN/evaluations.json    the validation metrics of every evaluation
     RUN/final_model.zip     the model at the end (or at Ctrl-C; ``--resume RUN`` continues from it)
     RUN/replay_buffer.pt    after an interruption, the labelled replay (with replay_steps), which --resume restores
+    RUN/train_summary.json  steps trained, whether interrupted, the best validation SR, and the wall-clock seconds
+                            (encoder pretraining included, summed over the invocations that resumed the run)
 """
 
 from __future__ import annotations
@@ -290,7 +292,14 @@ def restore_replay(model: Any, out: Path, saved: Path) -> None:
         print(f"--resume {out}: no replay kept with {saved.name}; the replay refills from empty")
 
 
+def previous_wall_time(out: Path) -> float:
+    """The seconds that earlier invocations of a resumed run spent (0 for a new run)."""
+    path = out / "train_summary.json"
+    return float(json.loads(path.read_text()).get("wall_time_s", 0.0)) if path.is_file() else 0.0
+
+
 def train(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
     if args.resume:
         out = Path(args.resume)
         cfg = out / "config.yml"
@@ -300,6 +309,7 @@ def train(args: argparse.Namespace) -> int:
         if args.timesteps is not None:
             run["n_timesteps"] = int(args.timesteps)
         saved = resume_point(out)
+        earlier_s = previous_wall_time(out)
         check_run(run)
         env = build_env(run)
         model = algo_class(run["algo"]).load(saved, env=env, device=run["device"], tensorboard_log=str(out / "tb"))
@@ -320,7 +330,7 @@ def train(args: argparse.Namespace) -> int:
         (out / "config.yml").write_text(yaml.safe_dump(run, sort_keys=False))
         env = build_env(run)
         model = build_model(run, env, out, progress=not args.no_progress)
-        remaining, reset = run["n_timesteps"], True
+        remaining, reset, earlier_s = run["n_timesteps"], True, 0.0
     from sb3_infonav.callbacks import StopOnSignal
     from sb3_infonav.validation import NonFiniteLossError
 
@@ -346,7 +356,11 @@ def train(args: argparse.Namespace) -> int:
     save_atomic(model, out / "final_model.zip")
     keep_replay(model, out, interrupted)
     env.close()
-    summary = {"num_timesteps": int(model.num_timesteps), "interrupted": interrupted}
+    summary = {
+        "num_timesteps": int(model.num_timesteps),
+        "interrupted": interrupted,
+        "wall_time_s": round(earlier_s + time.perf_counter() - started, 1),
+    }
     best = next((c for c in callbacks if hasattr(c, "best_success_rate")), None)
     if best is not None:
         summary["best_val_success_rate"] = best.best_success_rate
