@@ -6,6 +6,10 @@
 A replay step (``InfoNavA2C.replay_step``: 256 transitions, the supervised terms, backward, optimizer) is most of
 what the default job spends per update. The variants alternate within each repeat, so that a slow phase of a
 shared machine hits all alike; the report is the median ms per step of each and its ratio to the first.
+
+It also counts a step's floating-point operations (``torch.utils.flop_counter``) and times a large matrix product in
+float32 and bfloat16 on the same threads: the step's GFLOP/s as a share of that peak says how much of its time is
+arithmetic the model asks for, which only fewer operations or a lower precision can shorten.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import time
 
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
+from torch.utils.flop_counter import FlopCounterMode
 
 import sb3_infonav  # noqa: F401
 from sb3_infonav import InfoNavA2C
@@ -58,7 +63,11 @@ def main() -> None:
         "fused Adam, float32": (fused, None),
         "fused Adam, bfloat16 autocast": (fused, "bfloat16"),
     }
+    with FlopCounterMode(display=False) as counter:
+        model.replay_step()
+    gflop = counter.get_total_flops() / 1e9
     ms: dict[str, list[float]] = {name: [] for name in variants}
+    peak_ms: dict[str, list[float]] = {str(dtype).removeprefix("torch."): [] for dtype in PEAK_DTYPES}
     for _ in range(args.repeats):
         for name, (optimizer, autocast) in variants.items():
             model.policy.optimizer, model.autocast = optimizer, autocast
@@ -66,11 +75,19 @@ def main() -> None:
             for _ in range(args.steps):
                 model.replay_step()
             ms[name].append(1e3 * (time.perf_counter() - t0) / args.steps)
+        for dtype, times in zip(PEAK_DTYPES, peak_ms.values()):
+            times.append(matmul_ms(dtype))
     medians = {name: statistics.median(v) for name, v in ms.items()}
+    peak_gflops = {name: 2 * PEAK_SIDE**3 / 1e6 / statistics.median(v) for name, v in peak_ms.items()}
     first = next(iter(medians.values()))
-    print(f"replay step of {model.replay_batch_size} transitions, {args.threads} torch threads (median of {args.repeats}):")
+    print(
+        f"replay step of {model.replay_batch_size} transitions, {gflop:.2f} GFLOP, "
+        f"{args.threads} torch threads (median of {args.repeats}):"
+    )
     for name, m in medians.items():
-        print(f"  {name:32s} {m:7.1f} ms   {first / m:.2f}x")
+        print(f"  {name:32s} {m:7.1f} ms   {first / m:.2f}x   {gflop / m * 1e3:6.1f} GFLOP/s")
+    peaks = ", ".join(f"{k} {v:.1f} GFLOP/s" for k, v in peak_gflops.items())
+    print(f"  peak of a {PEAK_SIDE} x {PEAK_SIDE} matrix product: {peaks}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(
@@ -80,11 +97,30 @@ def main() -> None:
                     "ms_per_step": ms,
                     "median_ms": medians,
                     "speedup_over_first": {name: first / m for name, m in medians.items()},
+                    "gflop_per_step": gflop,
+                    "gflops": {name: gflop / m * 1e3 for name, m in medians.items()},
+                    "matmul_peak_gflops": peak_gflops,
                     "cpu_bf16_flags": bf16_flags(),
                 },
                 f,
                 indent=1,
             )
+
+
+PEAK_SIDE = 1024
+PEAK_DTYPES = (th.float32, th.bfloat16)
+
+
+def matmul_ms(dtype: th.dtype, repeats: int = 5) -> float:
+    """ms of one PEAK_SIDE-square matrix product in ``dtype`` (the best of ``repeats``: the CPU's attainable rate)."""
+    a, b = th.randn(PEAK_SIDE, PEAK_SIDE, dtype=dtype), th.randn(PEAK_SIDE, PEAK_SIDE, dtype=dtype)
+    a @ b  # warm the kernel
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        a @ b
+        best = min(best, time.perf_counter() - t0)
+    return 1e3 * best
 
 
 def bf16_flags() -> list[str] | None:
