@@ -350,6 +350,16 @@ def model_resolution(model: Any) -> int | None:
     return None
 
 
+def model_prev_collision(model: Any) -> bool:
+    """Whether a model was trained with ``prev_collision=True`` (its prev_action space also codes collisions)."""
+    from sb3_infonav.envs.graph_nav_env import COLLIDED, NO_ACTION
+
+    space = getattr(model, "observation_space", None)
+    if isinstance(space, gym.spaces.Dict) and isinstance(space.spaces.get("prev_action"), gym.spaces.Discrete):
+        return int(space["prev_action"].n) == COLLIDED + NO_ACTION
+    return False
+
+
 def check_spaces(model: Any, env: GraphNavEnv) -> None:
     """Raise ValueError when the env's observations do not fit the model.
 
@@ -364,6 +374,9 @@ def check_spaces(model: Any, env: GraphNavEnv) -> None:
     for key, space in env.observation_space.spaces.items():
         if key not in ms.spaces:
             raise ValueError(f"the model has no observation key {key!r} (it has {sorted(ms.spaces)})")
+        if isinstance(space, gym.spaces.Discrete) and space != ms[key]:
+            hint = " (make the env with the model's prev_collision setting)" if key == "prev_action" else ""
+            raise ValueError(f"observation {key!r}: the model expects {ms[key]}, the env gives {space}{hint}")
         want = ms[key].shape
         got = space.shape
         if len(want) == 3 and is_image_space_channels_first(ms[key]):

@@ -455,6 +455,22 @@ def test_cli_deterministic_model_matches_across_workers(tiny_model, task_file, t
     assert docs[0]["episodes"] == docs[1]["episodes"]
 
 
+def test_cli_reads_prev_collision_from_the_model(tmp_path, tiny_model, task_file):
+    """A model trained with prev_collision=True is evaluated with it, unasked; a mismatch is named."""
+    from stable_baselines3 import A2C
+
+    env = gym.make(ENV, resolution=RES, targets="all", prev_collision=True)
+    model = A2C("MultiInputPolicy", env, n_steps=8, seed=0, device="cpu", policy_kwargs={"net_arch": [8]})
+    model.save(tmp_path / "bump.zip")
+    argv = ["--env", ENV, "--targets", "all", "--tasks", str(task_file), "--maps", "0"]
+    assert main(["evaluate", str(tmp_path / "bump.zip"), *argv, "--out", str(tmp_path / "a")]) == 0
+    doc = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    assert doc["config"]["env_kwargs"]["prev_collision"] is True and doc["summary"]["n_episodes"] == 10
+    with pytest.raises(SystemExit) as e:
+        main(["evaluate", str(tiny_model), *argv, "--env-kwargs", '{"prev_collision": true}', "--out", str(tmp_path / "b")])
+    assert "'prev_action'" in str(e.value) and "Discrete(8)" in str(e.value) and "Discrete(15)" in str(e.value)
+
+
 # ---------------------------------------------------------------------------------------------- errors
 def test_cli_errors_name_the_input(tmp_path, tiny_model):
     def error(*argv: str) -> str:

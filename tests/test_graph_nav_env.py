@@ -6,7 +6,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sb3_infonav  # noqa: F401  (registers the env ids)
 from sb3_infonav.envs import GraphNavEnv, make_test_env
-from sb3_infonav.envs.graph_nav_env import NO_ACTION
+from sb3_infonav.envs.graph_nav_env import COLLIDED, NO_ACTION
 from sb3_infonav.scenes import make_test_scene
 from sb3_infonav.scenes.scene_graph import FORWARD, ROTATE_CW, STOP
 from sb3_infonav.scenes.tasks import NavTask, load_tasks, save_tasks
@@ -164,6 +164,26 @@ def test_collision_leaves_the_agent_in_place(env):
             break
     assert info["collisions"] == 2 and info["is_success"]
     assert info["spl"] == pytest.approx(info["shortest_path_length"] / (info["shortest_path_length"] + 2))
+
+
+def test_prev_collision_codes_a_blocked_move_in_prev_action(scene):
+    env = GraphNavEnv([scene], goal_classes=GOALS, prev_collision=True)
+    assert env.observation_space["prev_action"] == gym.spaces.Discrete(15)
+    task, blocked = find_blocked(env)
+    obs, _ = env.reset(options={"task": task})
+    assert obs["prev_action"] == NO_ACTION
+    obs, _, _, _, info = env.step(blocked)
+    assert info["collided"] and obs["prev_action"] == COLLIDED + blocked
+    assert env.observation_space.contains(obs)
+    obs, _, _, _, info = env.step(ROTATE_CW)  # a rotation always succeeds
+    assert not info["collided"] and obs["prev_action"] == ROTATE_CW
+    # without the option the same blocked move reads as the move itself
+    plain = GraphNavEnv([scene], goal_classes=GOALS)
+    plain.reset(options={"task": task})
+    assert plain.step(blocked)[0]["prev_action"] == blocked
+    sb3_check_env(env, warn=True)
+    with pytest.raises(ValueError, match="prev_collision must be True or False, got 'yes'"):
+        GraphNavEnv([scene], goal_classes=GOALS, prev_collision="yes")
 
 
 def test_stop_outside_the_goal_set_fails(env):

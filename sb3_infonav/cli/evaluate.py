@@ -197,6 +197,8 @@ def run(args: argparse.Namespace) -> int:
     env_kwargs: dict[str, Any] = {**extra, "split": split, "targets": args.targets}
     if resolution is not None:
         env_kwargs["resolution"] = resolution
+    if model is not None and "prev_collision" not in env_kwargs and ev.model_prev_collision(model):
+        env_kwargs["prev_collision"] = True  # the model was trained to read collisions in prev_action
     try:
         ref = ev.make_env(args.env, env_kwargs)
         if model is not None:

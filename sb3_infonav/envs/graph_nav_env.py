@@ -23,6 +23,8 @@ from sb3_infonav.scenes.scene_graph import ACTIONS, IMAGE_GOAL, STOP, SceneGraph
 from sb3_infonav.scenes.tasks import NavTask, load_tasks
 
 NO_ACTION = len(ACTIONS)  # prev_action at the first step of an episode
+#: with ``prev_collision=True``, prev_action is ``COLLIDED + a`` after a move ``a`` that hit an obstacle
+COLLIDED = NO_ACTION + 1
 MAX_STEPS = 100
 
 
@@ -94,6 +96,9 @@ class GraphNavEnv(gym.Env):
     :param reward_collision: reward of a move into an obstacle (the agent stays)
     :param reward_step: constant added to the geodesic progress in the remaining case
     :param reward_wrong_stop: reward of a stop outside the goal set; None follows Eq. 1 (the last case)
+    :param prev_collision: prev_action also tells whether the previous move hit an obstacle (``COLLIDED + a``, so
+        ``Discrete(15)`` instead of ``Discrete(8)``), as a bump sensor or AI2-THOR's ``lastActionSuccess`` would:
+        a reactive agent cannot otherwise tell a blocked move from a free one whose view looks alike
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -116,6 +121,7 @@ class GraphNavEnv(gym.Env):
         reward_step: float = -0.01,
         reward_wrong_stop: float | None = None,
         render_mode: str | None = None,
+        prev_collision: bool = False,
     ) -> None:
         super().__init__()
         if targets not in ("known", "novel", "all"):
@@ -135,6 +141,9 @@ class GraphNavEnv(gym.Env):
         self.reward_collision, self.reward_step = float(reward_collision), float(reward_step)
         self.reward_wrong_stop = reward_wrong_stop
         self.render_mode = render_mode
+        if not isinstance(prev_collision, (bool, np.bool_)):
+            raise ValueError(f"prev_collision must be True or False, got {prev_collision!r}")
+        self.prev_collision = bool(prev_collision)
         self._runtimes = {s.name: _SceneRuntime(s, modality, resolution) for s in chosen}
         self.scene_names = list(self._runtimes)
 
@@ -192,7 +201,7 @@ class GraphNavEnv(gym.Env):
                 "view_2": image_space,
                 "view_3": image_space,
                 "target": target_space,
-                "prev_action": spaces.Discrete(NO_ACTION + 1),
+                "prev_action": spaces.Discrete(COLLIDED + NO_ACTION if self.prev_collision else NO_ACTION + 1),
             }
         )
         self.action_space = spaces.Discrete(len(ACTIONS))
@@ -389,7 +398,7 @@ class GraphNavEnv(gym.Env):
             reward = self._geo - geo + self.reward_step if geo != np.inf else self.reward_step
         self._geo = geo
         self._t += 1
-        self._prev_action = a
+        self._prev_action = COLLIDED + a if collided and self.prev_collision else a
         truncated = not terminated and self._t >= self.max_steps
         obs = self._obs(extra_view=next_gt)
         info: dict[str, Any] = {
