@@ -352,11 +352,11 @@ def model_resolution(model: Any) -> int | None:
 
 def model_prev_collision(model: Any) -> bool:
     """Whether a model was trained with ``prev_collision=True`` (its prev_action space also codes collisions)."""
-    from sb3_infonav.envs.graph_nav_env import COLLIDED, NO_ACTION
+    from sb3_infonav.envs.graph_nav_env import N_PREV_WITH_COLLISION
 
     space = getattr(model, "observation_space", None)
     if isinstance(space, gym.spaces.Dict) and isinstance(space.spaces.get("prev_action"), gym.spaces.Discrete):
-        return int(space["prev_action"].n) == COLLIDED + NO_ACTION
+        return int(space["prev_action"].n) == N_PREV_WITH_COLLISION
     return False
 
 

@@ -25,6 +25,8 @@ from sb3_infonav.scenes.tasks import NavTask, load_tasks
 NO_ACTION = len(ACTIONS)  # prev_action at the first step of an episode
 #: with ``prev_collision=True``, prev_action is ``COLLIDED + a`` after a move ``a`` that hit an obstacle
 COLLIDED = NO_ACTION + 1
+#: the number of prev_action values with ``prev_collision=True`` (any action, none, any action that collided)
+N_PREV_WITH_COLLISION = COLLIDED + NO_ACTION
 MAX_STEPS = 100
 
 
@@ -201,7 +203,7 @@ class GraphNavEnv(gym.Env):
                 "view_2": image_space,
                 "view_3": image_space,
                 "target": target_space,
-                "prev_action": spaces.Discrete(COLLIDED + NO_ACTION if self.prev_collision else NO_ACTION + 1),
+                "prev_action": spaces.Discrete(N_PREV_WITH_COLLISION if self.prev_collision else NO_ACTION + 1),
             }
         )
         self.action_space = spaces.Discrete(len(ACTIONS))
