@@ -146,6 +146,7 @@ def test_a_killed_run_resumes_from_its_newest_checkpoint(tmp_path):
     assert resumed.returncode == 0, resumed.stderr
     assert "continuing from the checkpoint model_200_steps.zip" in resumed.stdout
     assert InfoNavA2C.load(out / "final_model.zip").num_timesteps == 240
+    assert yaml.safe_load((out / "config.yml").read_text())["n_timesteps"] == 240  # the run says its new total
 
 
 def test_resume_without_a_model_names_what_it_looked_for(tmp_path):

@@ -306,8 +306,9 @@ def train(args: argparse.Namespace) -> int:
         if not cfg.is_file():
             raise SystemExit(f"--resume {out}: no config.yml there (is it a run directory of `sb3-infonav train`?)")
         run = yaml.safe_load(cfg.read_text())
-        if args.timesteps is not None:
+        if args.timesteps is not None:  # extending a run: its config says the new total, for a later --resume too
             run["n_timesteps"] = int(args.timesteps)
+            cfg.write_text(yaml.safe_dump(run, sort_keys=False))
         saved = resume_point(out)
         earlier_s = previous_wall_time(out)
         check_run(run)
