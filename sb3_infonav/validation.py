@@ -99,7 +99,17 @@ def constructor_parameters(cls: type) -> dict[str, inspect.Parameter]:
     return params
 
 
-def _type_problem(value: Any, default: Any, zoo: bool) -> str | None:
+def linear_schedule_start(value: Any) -> float | None:
+    """The start of an rl-zoo linear schedule ``lin_<x>`` (x decays linearly to 0 over training), else None."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        try:
+            return float(value[4:])
+        except ValueError:
+            return None
+    return None
+
+
+def _type_problem(value: Any, default: Any, schedules: bool) -> str | None:
     """What is wrong with ``value`` for a parameter whose default is ``default`` (None: nothing we can tell)."""
     if isinstance(default, bool):
         return None if isinstance(value, bool) else "true or false"
@@ -108,13 +118,9 @@ def _type_problem(value: Any, default: Any, zoo: bool) -> str | None:
     if isinstance(default, float):
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return None
-        if zoo and isinstance(value, str) and value.startswith("lin_"):  # rl_zoo3's linear schedules
-            try:
-                float(value[4:])
-                return None
-            except ValueError:
-                pass
-        return "a number" + (" or lin_<number>" if zoo else "")
+        if schedules and linear_schedule_start(value) is not None:
+            return None
+        return "a number" + (" or lin_<number>" if schedules else "")
     if isinstance(default, str):
         return None if isinstance(value, str) else "a string"
     return None
@@ -153,7 +159,7 @@ def check_hyperparams(
     :param source: the file and section, for the message (``"zoo_configs/x.yml [InfoNav/SynthHouse-v0]"``)
     :param algos: the other algorithms by name, to tell a key meant for one of them
     :param extra_keys: keys the caller reads itself (besides rl_zoo3's when ``zoo``)
-    :param zoo: the section goes to rl_zoo3, which reads its own keys and also takes ``lin_<x>`` schedules
+    :param zoo: the section goes to rl_zoo3, which reads its own keys
     """
     params = constructor_parameters(algo_cls)
     # a key nobody reads would reach the algorithm's constructor as an unexpected keyword
@@ -173,7 +179,7 @@ def check_hyperparams(
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             takes = sorted(k for k in params if not k.startswith("_") and k not in ("env", "policy"))
             raise ValueError(f"{source}: unknown key {key!r}{hint}; {algo} takes {takes} and rl-zoo's {sorted(allowed)}")
-        problem = _type_problem(value, params[key].default, zoo)
+        problem = _type_problem(value, params[key].default, schedules=True)  # both front-ends read lin_<x>
         if problem:
             raise ValueError(f"{source}: {key} must be {problem}, got {value!r} ({type(value).__name__})")
     for key in ("n_envs", "n_timesteps"):
@@ -196,7 +202,7 @@ def check_hyperparams(
                 close = difflib.get_close_matches(key, list(policy_params), n=1)
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
                 raise ValueError(f"{source}: policy_kwargs has unknown key {key!r}{hint} for {aliases[policy].__name__}")
-            problem = _type_problem(value, policy_params[key].default, zoo=False)
+            problem = _type_problem(value, policy_params[key].default, schedules=False)
             if problem:
                 raise ValueError(f"{source}: policy_kwargs {key} must be {problem}, got {value!r}")
 

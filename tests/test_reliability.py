@@ -100,7 +100,7 @@ def test_predict_names_a_wrong_observation():
         ("n_stepz: 10", r"unknown key 'n_stepz' \(did you mean 'n_steps'\?\)"),
         # an rl-zoo key that `sb3-infonav train` does not read
         ("frame_stack: 4", r"unknown key 'frame_stack'"),
-        ("learning_rate: fast", r"learning_rate must be a number, got 'fast' \(str\)"),
+        ("learning_rate: fast", r"learning_rate must be a number or lin_<number>, got 'fast' \(str\)"),
         ("use_rms_prop: 1", "use_rms_prop must be true or false, got 1"),
         (
             "n_steps: 10\nbatch_size: 60\nn_epochs: 1",
@@ -124,6 +124,17 @@ def test_a_bad_config_names_the_file_and_key_and_leaves_no_run(tmp_path, body, e
     assert str(path) in message
     assert __import__("re").search(expected, message), message
     assert not out.exists()
+
+
+def test_a_linear_schedule_in_a_config_decays_the_learning_rate(tmp_path):
+    # rl-zoo's lin_<x>, which users' YAML files carry: x at the start, falling linearly to 0
+    path = write_config(tmp_path, SMALL_CONFIG + "learning_rate: lin_0.001\nn_timesteps: 100")
+    out = tmp_path / "run"
+    assert main(["train", *TINY, "--config", str(path), "--out", str(out)]) == 0
+    model = InfoNavA2C.load(out / "final_model.zip")
+    assert [model.lr_schedule(p) for p in (1.0, 0.5, 0.0)] == pytest.approx([1e-3, 5e-4, 0.0])
+    # the optimizer followed it: SB3 sets the rate of each update from the progress after its rollout (1.0 at the end)
+    assert model.policy.optimizer.param_groups[0]["lr"] == 0.0
 
 
 def test_another_algorithms_config_from_the_command_line(tmp_path):

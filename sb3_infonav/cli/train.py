@@ -201,9 +201,21 @@ def save_atomic(model: Any, path: Path) -> None:
     tmp.replace(path)
 
 
+def schedule(value: Any) -> Any:
+    """rl-zoo's ``lin_<x>``: a value that falls linearly from x to 0 over the training; any other value as it is."""
+    from sb3_infonav.validation import linear_schedule_start
+
+    start = linear_schedule_start(value)
+    if start is None:
+        return value
+    from stable_baselines3.common.utils import LinearSchedule
+
+    return LinearSchedule(start, 0.0, 1.0)
+
+
 def build_model(run: dict[str, Any], env: Any, out: Path, progress: bool = True) -> Any:
     hp = run["hyperparams"]
-    kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
+    kwargs = {k: schedule(v) for k, v in hp.items() if k not in ZOO_KEYS}
     kwargs["policy_kwargs"] = parse_policy_kwargs(kwargs.get("policy_kwargs"))
     if hp.get("pretrain_encoder") is not None:
         kwargs["encoder_weights"] = pretrain_stage(run, out, kwargs["policy_kwargs"], progress)
