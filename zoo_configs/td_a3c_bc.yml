@@ -11,6 +11,7 @@
 
 InfoNav/SynthHouse-v0:
   # As infonav_a2c.yml (the CPU default), except: TDA3CPolicy (no imagination module), so no reconstruction and no KL.
+  # Its measured runs (README "Results") have the previous default's state_dropout 0.2: benchmarks/ab/td_a3c_bc_dropout.yml.
   n_envs: 6
   n_timesteps: !!float 250000
   policy: TDA3CPolicy
@@ -30,7 +31,7 @@ InfoNav/SynthHouse-v0:
   replay_size: 30000
   replay_steps: 4
   replay_batch_size: 256
-  policy_kwargs: "dict(state_dim=256, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', state_dropout=0.2)"
+  policy_kwargs: "dict(state_dim=256, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', state_dropout=0.4)"
   pretrain_encoder:
     epochs: 16
     geometry_coef: 1.0
