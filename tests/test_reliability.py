@@ -133,7 +133,7 @@ def test_a_linear_schedule_in_a_config_decays_the_learning_rate(tmp_path):
     assert main(["train", *TINY, "--config", str(path), "--out", str(out)]) == 0
     model = InfoNavA2C.load(out / "final_model.zip")
     assert [model.lr_schedule(p) for p in (1.0, 0.5, 0.0)] == pytest.approx([1e-3, 5e-4, 0.0])
-    # the optimizer followed it: SB3 sets the rate of each update from the progress after its rollout (1.0 at the end)
+    # the optimizer followed it: SB3 sets the rate of each update from the progress remaining after its rollout (0 last)
     assert model.policy.optimizer.param_groups[0]["lr"] == 0.0
 
 
