@@ -46,6 +46,9 @@ VARIANTS: dict[str, tuple[dict, dict]] = {
     "+all, RMSprop 1e-3": ({}, dict(learning_rate=1e-3)),
     "+all, Adam 1e-3": ({}, dict(learning_rate=1e-3, use_rms_prop=False)),
     "+all, Adam 1e-4": ({}, dict(learning_rate=1e-4, use_rms_prop=False)),
+    # the critic head's init: SB3's gain 1 against the class default 0.01 (the actor head's)
+    "+all, RMSprop 1e-4, value gain 1": (dict(value_init_gain=1.0), dict(learning_rate=1e-4)),
+    "+all, RMSprop 1e-3, value gain 1": (dict(value_init_gain=1.0), dict(learning_rate=1e-3)),
 }
 
 

@@ -10,6 +10,7 @@ The Table I ablations are kwargs of :class:`InfoNavPolicy` (see :data:`ABLATIONS
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -111,6 +112,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         thumbnail: int = 0,
         fusion: str = "concat",
         state_dropout: float = 0.0,
+        value_init_gain: float = 0.01,
         **kwargs: Any,
     ) -> None:
         if not isinstance(action_space, spaces.Discrete):
@@ -123,7 +125,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         )
         self.encoder, self.state_dim, self.controller_arch = encoder, state_dim, tuple(controller_arch)
         self.freeze_encoder, self.thumbnail, self.fusion = freeze_encoder, thumbnail, fusion
-        self.state_dropout = state_dropout
+        self.state_dropout, self.value_init_gain = state_dropout, value_init_gain
         features_extractor_kwargs = {
             **(features_extractor_kwargs or {}),
             "encoder": encoder,
@@ -144,6 +146,14 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             **kwargs,
         )
 
+    def _build(self, lr_schedule: Schedule) -> None:
+        super()._build(lr_schedule)
+        # SB3's orthogonal init gives the critic's head gain 1 and the actor's 0.01. f and the controller are shared,
+        # so at gain 1 the value loss, whose target the state cannot yet predict, sends f a gradient ~100x the
+        # cross-entropy's and RMSprop follows it; the actor's gain balances the two
+        if self.ortho_init and self.value_init_gain != 1.0:
+            self.value_net.apply(functools.partial(self.init_weights, gain=self.value_init_gain))
+
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.pop("net_arch", None)
@@ -155,6 +165,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             thumbnail=self.thumbnail,
             fusion=self.fusion,
             state_dropout=self.state_dropout,
+            value_init_gain=self.value_init_gain,
         )
         return data
 
@@ -269,6 +280,8 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         view and goal state; see :class:`~sb3_infonav.torch_layers.ViewTargetFusion`)
     :param state_dropout: share of the state dimensions hidden from each training sample, views and goal alike
         (see :class:`~sb3_infonav.torch_layers.StateDropout`; 0, the paper: none)
+    :param value_init_gain: orthogonal-init gain of the critic's head (SB3's: 1; ``ortho_init=False`` ignores it).
+        0.01, the actor head's, keeps the value loss from swamping the cross-entropy in the shared layers
     :param features_extractor_class: the extractor holding f
     :param features_extractor_kwargs: more kwargs for it
     :param kwargs: the remaining :class:`~stable_baselines3.common.policies.ActorCriticPolicy` kwargs

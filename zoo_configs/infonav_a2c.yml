@@ -29,7 +29,9 @@ InfoNav/SynthHouse-v0:
   #   views and the goal, against the over-fitting of the 32 training houses (test SR over 3 seeds: none 30.3 / 23.2,
   #   0.2 35.6 / 28.5, 0.4 39.3 / 31.1; README "Results");
   # - 250k steps, the budget of the runs that measured it (without dropout, validation SR plateaued after about
-  #   250k while training-house SR kept rising); best_model.zip is taken by validation SR.
+  #   250k while training-house SR kept rising); best_model.zip is taken by validation SR;
+  # - value_init_gain=1.0, SB3's critic-head init, with which every run here was measured (the class default,
+  #   0.01, is the learning checks' fix for RMSprop with f trained; not yet measured on this configuration).
   n_envs: 6
   n_timesteps: !!float 250000
   policy: MultiInputPolicy
@@ -49,7 +51,7 @@ InfoNav/SynthHouse-v0:
   replay_size: 30000
   replay_steps: 4
   replay_batch_size: 256
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', state_dropout=0.4)"
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', state_dropout=0.4, value_init_gain=1.0)"
   pretrain_encoder:
     epochs: 16
     geometry_coef: 1.0

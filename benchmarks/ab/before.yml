@@ -21,4 +21,4 @@ InfoNav/SynthHouse-v0:
   learning_rate: 0.0005
   loss_reduction: sum
   ce_target: oracle_action
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), linear_generator=False, embed_prior_action=False)"
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), linear_generator=False, embed_prior_action=False, value_init_gain=1.0)"

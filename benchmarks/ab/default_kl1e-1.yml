@@ -37,7 +37,7 @@ InfoNav/SynthHouse-v0:
   replay_size: 30000
   replay_steps: 4
   replay_batch_size: 256
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match')"
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', value_init_gain=1.0)"
   pretrain_encoder:
     epochs: 16
     geometry_coef: 1.0

@@ -18,4 +18,4 @@ InfoNav/SynthHouse-v0:
         categories: [kitchen, living_room, bedroom, bathroom]
         stage_timesteps: 25000
   learning_rate: 0.0005
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128))"
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), value_init_gain=1.0)"

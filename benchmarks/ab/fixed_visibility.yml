@@ -20,4 +20,4 @@ InfoNav/SynthHouse-v0:
   learning_rate: 0.0005
   use_rms_prop: false
   visibility_coef: 1.0
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128))"
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), value_init_gain=1.0)"

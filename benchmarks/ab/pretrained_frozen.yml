@@ -19,6 +19,6 @@ InfoNav/SynthHouse-v0:
         stage_timesteps: 25000
   learning_rate: 0.0005
   use_rms_prop: false
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True)"
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, value_init_gain=1.0)"
   pretrain_encoder:
     epochs: 8

@@ -18,7 +18,7 @@ InfoNav/SynthHouse-v0:
   pg_coef: 0.0
   ent_coef: 0.0
   visibility_coef: 1.0
-  policy_kwargs: "dict(state_dim=256, controller_arch=(256, 128), freeze_encoder=True)"
+  policy_kwargs: "dict(state_dim=256, controller_arch=(256, 128), freeze_encoder=True, value_init_gain=1.0)"
   pretrain_encoder:
     epochs: 8
     place_coef: 1.0
