@@ -167,9 +167,11 @@ def distinct_images(images: th.Tensor) -> tuple[th.Tensor, th.Tensor] | None:
     key = (flat.shape[1], flat.device)
     w = _HASH_WEIGHTS.get(key)
     if w is None:
-        w = th.randn(flat.shape[1], generator=th.Generator().manual_seed(0), dtype=th.float64)
+        w = th.randn(flat.shape[1], generator=th.Generator().manual_seed(0))
         w = _HASH_WEIGHTS[key] = w.to(flat.device)
-    codes = flat.detach().to(th.float64) @ w
+    # a row-wise sum, not a matrix-vector product: a BLAS gemv may sum identical rows in different orders and
+    # round their codes apart, which would lose every saving; the sum reduces each row the same way
+    codes = (flat.detach().float() * w).sum(dim=1)
     unique_codes, inverse = th.unique(codes, return_inverse=True)
     if len(unique_codes) == n:
         return None
