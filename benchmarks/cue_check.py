@@ -38,7 +38,8 @@ def main() -> None:
     results = {}
     for name, (lr, gain) in VARIANTS.items():
         env = make_vec_env(lambda: CueEnv(size=28), n_envs=6, seed=0)
-        model = InfoNavA2C("MultiInputPolicy", env, seed=0, device="cpu", learning_rate=lr, policy_kwargs=dict(value_init_gain=gain))
+        policy_kwargs = dict(value_init_gain=gain)
+        model = InfoNavA2C("MultiInputPolicy", env, seed=0, device="cpu", learning_rate=lr, policy_kwargs=policy_kwargs)
         curve = {}
         while model._n_updates < args.updates:
             model.learn(10 * model.n_steps * model.n_envs, reset_num_timesteps=False)
