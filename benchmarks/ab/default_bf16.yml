@@ -16,7 +16,7 @@ InfoNav/SynthHouse-v0:
   # - each state is f(x) with the image average-pooled to 8x8 appended (thumbnail), and each view meets the
   #   target as [v, g, v*g, |v-g|] (fusion="match"): whether a view is the target's then reads their difference,
   #   which carries over to unseen houses (stop-probe val AUC 0.79 -> 0.86; test SR in README "Results");
-  # - state_dropout=0.2: in each training sample a fifth of the state dimensions are hidden, one mask for the views
+  # - state_dropout=0.4: in each training sample two fifths of the state dimensions are hidden, one mask for the views
   #   and the goal, against the over-fitting of the 32 training houses (test SR in README "Results");
   # - 250k steps, the budget of the runs that measured it (without dropout, validation SR plateaued after about
   #   250k while training-house SR kept rising); best_model.zip is taken by validation SR.
@@ -40,7 +40,7 @@ InfoNav/SynthHouse-v0:
   replay_steps: 4
   replay_batch_size: 256
   autocast: bfloat16
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', state_dropout=0.2, value_init_gain=1.0)"
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', state_dropout=0.4, value_init_gain=1.0)"
   pretrain_encoder:
     epochs: 16
     geometry_coef: 1.0
