@@ -149,8 +149,23 @@ def test_jupyter_kernel(tmp_path):
     _assert_built_once(tmp_path, 3)
 
 
-def _start_builder(tmp_path: Path, env: dict[str, str], workers: int = 1) -> subprocess.Popen[str]:
+# generate_dataset with its progress bar, made inside the lock, held until a file "go" appears: the tiny dataset
+# builds faster than a second interpreter imports torch, so without the hold the second may find it done
+HELD_BUILD = f"""
+import pathlib, time, tqdm.auto
+real = tqdm.auto.tqdm
+def held(*args, **kwargs):
+    deadline = time.monotonic() + {TIMEOUT}
+    while not pathlib.Path("go").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return real(*args, **kwargs)
+tqdm.auto.tqdm = held
+"""
+
+
+def _start_builder(tmp_path: Path, env: dict[str, str], workers: int = 1, hold: bool = False) -> subprocess.Popen[str]:
     code = f"from sb3_infonav.scenes.synthhouse.dataset import generate_dataset; generate_dataset(workers={workers})"
+    code = HELD_BUILD + code if hold else code
     return subprocess.Popen(
         [sys.executable, "-c", code], cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
@@ -169,14 +184,24 @@ def _wait_for_lock_holder(tmp_path: Path, proc: subprocess.Popen[str], timeout: 
 
 def test_a_second_process_waits_saying_for_whom(tmp_path):
     env = _env(tmp_path)
-    first = _start_builder(tmp_path, env)
+    first = _start_builder(tmp_path, env, hold=True)
+    err = tmp_path / "second.err"
     try:
         _wait_for_lock_holder(tmp_path, first)
-        second = _run([sys.executable, "-c", FIRST_USE], tmp_path, env)
+        with open(err, "w") as fh:
+            second = subprocess.Popen(
+                [sys.executable, "-c", FIRST_USE], cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=fh, text=True
+            )
+            deadline = time.monotonic() + TIMEOUT
+            while "waiting for process" not in err.read_text() and second.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            (tmp_path / "go").touch()  # the builder goes on
+            stdout, _ = second.communicate(timeout=TIMEOUT)
     finally:
+        (tmp_path / "go").touch()
         first.communicate(timeout=TIMEOUT)
-    assert first.returncode == 0
-    assert f"waiting for process {first.pid}" in second.stderr and "TASK SynthHouse" in second.stdout
+    assert first.returncode == 0 and second.returncode == 0, err.read_text()
+    assert f"waiting for process {first.pid}" in err.read_text() and "TASK SynthHouse" in stdout
     _assert_built_once(tmp_path, 3)
 
 
