@@ -87,7 +87,8 @@ def test_cue_env_is_learned_in_100_updates(config):
     stop = CueAccuracyStop(check_every=10)
     model.learn(100 * model.n_steps * model.n_envs, callback=stop)
     accuracy = stop.accuracy
-    accuracy[model._n_updates] = cue_accuracy(model, size=28)
+    if model._n_updates not in accuracy:  # ran all 100 updates: the last one is not checked yet
+        accuracy[model._n_updates] = cue_accuracy(model, size=28)
     assert model._n_updates <= 100
     assert max(accuracy.values()) >= 0.95, accuracy
 
