@@ -6,7 +6,8 @@
 Each ``--row NAME=PATTERN[,PATTERN...]`` names globs of evaluation directories (their ``metrics.json``) or of
 metrics files (the committed ``docs/results/runs/RUN/test_{targets}_metrics.json``), with ``{targets}`` standing
 for known / novel. Values are % over the 250 tasks of each list; ``±`` is the standard deviation over
-seeds (population, ddof 0), absent with one seed.
+seeds (population, ddof 0), absent with one seed. A summary key that a record predates is computed from its
+episodes.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sb3_infonav.metrics import EpisodeResult, summarize
+
 METRICS = [
     ("sr", "SR"),
     ("spl", "SPL"),
@@ -27,6 +30,7 @@ METRICS = [
     ("sr_goal_visible_at_start", "SR, goal in a start view"),
     ("sr_goal_not_visible_at_start", "SR, goal in no start view"),
     ("end_wrong_stop", "ends: wrong stop"),
+    ("end_wrong_stop_near", "of which within 0.5 m"),
     ("end_step_limit", "ends: step limit"),
 ]
 
@@ -45,6 +49,9 @@ def main() -> None:
             found = sorted(p for part in pattern.split(",") for p in glob.glob(part.format(targets=targets)))
             # an evaluation directory (its metrics.json) or a metrics file itself (docs/results/runs/*/test_*_metrics.json)
             docs = [json.loads((Path(f) if f.endswith(".json") else Path(f) / "metrics.json").read_text()) for f in found]
+            for d in docs:  # a record written before a summary key existed: the key from its episodes
+                if "episodes" in d and any(key not in d["summary"] for key, _ in METRICS):
+                    d["summary"] = {**summarize([EpisodeResult.from_dict(e) for e in d["episodes"]]), **d["summary"]}
             if not docs:
                 continue
             cells, values = [], {}

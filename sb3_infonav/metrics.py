@@ -23,6 +23,9 @@ from sb3_infonav.scenes.scene_graph import STOP
 MIN_LONG_PATH = 5
 #: P counts tasks whose geodesic / Euclidean start-goal distance lies in this range (Savva et al. 2019).
 STRAIGHT_RATIO = (1.0, 1.1)
+#: A wrong stop this close (geodesic metres) to the goal set is a near miss: the agent found the goal's place and
+#: stopped a step or two short of it, or facing away (distance 0). Half a metre is THOR's success radius.
+NEAR_MISS_DISTANCE = 0.5
 
 
 # ---------------------------------------------------------------------------------------------- measures
@@ -298,10 +301,14 @@ def summarize(episodes: Sequence[EpisodeResult], min_length: int = MIN_LONG_PATH
 
 
 def _ends(episodes: Sequence[EpisodeResult]) -> dict[str, Any]:
-    """Shares of the episodes ending in success, a wrong stop and the step limit; the mean step of a wrong stop."""
+    """Shares of the episodes ending in success, a wrong stop, a wrong stop that is a near miss (within
+    :data:`NEAR_MISS_DISTANCE` of the goal set) and the step limit; the mean step of a wrong stop."""
     out: dict[str, Any] = {
         f"end_{k}": _mean([float(e.end == k) for e in episodes]) for k in ("success", "wrong_stop", "step_limit")
     }
+    # a float32 geodesic of exactly 0.5 m may read 0.50000001
+    near = [e.end == "wrong_stop" and e.distance_to_goal <= NEAR_MISS_DISTANCE + 1e-6 for e in episodes]
+    out["end_wrong_stop_near"] = _mean([float(n) for n in near])
     out["mean_wrong_stop_step"] = _mean([e.path_length for e in episodes if e.end == "wrong_stop"])
     return out
 

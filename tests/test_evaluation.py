@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -603,3 +604,20 @@ def test_episode_ends_and_start_visibility(tasks):
     assert n_seen == len(seen)
     if seen:
         assert s["sr_goal_visible_at_start"] == pytest.approx(np.mean([e.success for e in seen]))
+
+
+def test_near_miss_share_counts_wrong_stops_close_to_the_goal_only():
+    def ending(last: int, distance: float, success: bool = False) -> EpisodeResult:
+        e = episode(success=success, path=3)
+        return dataclasses.replace(e, actions=[FORWARD, FORWARD, last], distance_to_goal=distance)
+
+    episodes = [
+        ending(STOP, 0.0, success=True),  # success: not a miss
+        ending(STOP, 0.0),  # at a goal place, facing away
+        ending(STOP, 0.5000001),  # float32 geodesic of two 0.25 m moves
+        ending(STOP, 0.75),  # a wrong stop, but not near
+        ending(FORWARD, 0.25),  # near, but the step limit ended it
+    ]
+    s = summarize(episodes)
+    assert s["end_wrong_stop"] == pytest.approx(3 / 5)
+    assert s["end_wrong_stop_near"] == pytest.approx(2 / 5)

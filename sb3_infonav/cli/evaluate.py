@@ -16,7 +16,9 @@ Writes under ``--out``:
                 "n_envs", "n_tasks", "tasks_file", "env_kwargs", "bin_width"},
      "summary": {"n_episodes", "sr", "spl", "n_long", "sr_long", "spl_long", "p", "cr",
                  "mean_path_length", "mean_shortest_path_length", "mean_collisions",
-                 "mean_geodesic_distance", "mean_distance_to_goal", "mean_return"},
+                 "mean_geodesic_distance", "mean_distance_to_goal", "mean_return",
+                 "end_success", "end_wrong_stop", "end_wrong_stop_near", "end_step_limit", "mean_wrong_stop_step",
+                 "n_goal_visible_at_start", "sr_goal_visible_at_start", "sr_goal_not_visible_at_start"},
      "per_category": {category: <summary>},
      "per_distance": [{"lo", "hi", "n", "sr", "spl"}],
      "episodes": [{"index", "task", "scene_category", "shortest_path_length", "geodesic_distance",
@@ -110,6 +112,8 @@ def print_table(results: list[Any], title: str) -> None:
     from rich.console import Console
     from rich.table import Table
 
+    from sb3_infonav.metrics import NEAR_MISS_DISTANCE
+
     table = Table()
     for col in ("Model", "Episodes", "SR", "SPL", "SR L≥5", "SPL L≥5", "P", "CR"):
         table.add_column(col, justify="left" if col == "Model" else "right")
@@ -150,7 +154,8 @@ def print_table(results: list[Any], title: str) -> None:
     step = f" (at step {s['mean_wrong_stop_step']:.0f} on average)" if s.get("mean_wrong_stop_step") is not None else ""
     console.print(
         f"{results[0].label}: episodes end in success {_pct(s['end_success'])}%, a wrong stop {_pct(s['end_wrong_stop'])}%"
-        f"{step}, the step limit {_pct(s['end_step_limit'])}%"
+        f"{step}, the step limit {_pct(s['end_step_limit'])}%; {_pct(s['end_wrong_stop_near'])}% are wrong stops "
+        f"within {NEAR_MISS_DISTANCE:g} m of the goal"
     )
     if s.get("n_goal_visible_at_start"):
         console.print(
