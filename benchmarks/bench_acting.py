@@ -1,0 +1,131 @@
+"""Where the acting forward's time goes: the default SynthHouse model against SB3's ``A2C("MultiInputPolicy")``, one
+rollout step's batch (not a test; numbers vary by machine).
+
+    python benchmarks/bench_acting.py [--n-envs 6] [--calls 500] [--repeats 5] [--warmup 3000] [--threads 1] [--json FILE]
+
+Both models first train ``--warmup`` env steps (so that the frozen f's cache holds the images of the batch), then
+``policy(obs)`` is timed on one fixed batch of ``--n-envs`` observations, as SB3's rollout calls it (no_grad, the
+models alternating within each repeat; median ms per call). For each it also reports the weights of the linear
+layers a call runs through (counted by forward hooks, once) and, from ``torch.profiler``, the share of the call's
+CPU time spent in matrix products (``aten::addmm``/``aten::mm``): if that share is most of it and the weights are
+many megabytes, the acting forward is bound by reading the weights, which no cache or batching of a single env
+step shortens; only fewer parameters or a lower precision would.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import statistics
+import sys
+import time
+
+import torch as th
+from stable_baselines3 import A2C
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.utils import obs_as_tensor
+from torch import nn
+from torch.profiler import ProfilerActivity, profile
+
+import sb3_infonav  # noqa: F401
+from sb3_infonav import InfoNavA2C
+
+#: the model of the default config (zoo_configs/infonav_a2c.yml, SynthHouse)
+POLICY = dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion="match")
+MATMULS = ("aten::addmm", "aten::mm", "aten::bmm", "aten::matmul")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--n-envs", type=int, default=6)
+    p.add_argument("--calls", type=int, default=500, help="policy calls per timed repeat")
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--warmup", type=int, default=3000, help="env steps each model trains first")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--json", help="also write the results to this file")
+    args = p.parse_args()
+    th.set_num_threads(args.threads)
+
+    def env():
+        return make_vec_env("InfoNav/SynthHouse-v0", args.n_envs, seed=0)
+
+    common = dict(n_steps=10, seed=0, device="cpu")
+    models = {
+        "InfoNavA2C (default config's model)": InfoNavA2C("MultiInputPolicy", env(), policy_kwargs=POLICY, **common),
+        "SB3 A2C MultiInputPolicy": A2C("MultiInputPolicy", env(), **common),
+    }
+    batches = {}
+    for name, model in models.items():
+        model.learn(args.warmup)
+        batches[name] = obs_as_tensor(model.env.reset(), model.device)  # as collect_rollouts passes it
+
+    ms: dict[str, list[float]] = {name: [] for name in models}
+    with th.no_grad():
+        for name, model in models.items():
+            for _ in range(20):
+                model.policy(batches[name])
+        for _ in range(args.repeats):
+            for name, model in models.items():
+                t0 = time.perf_counter()
+                for _ in range(args.calls):
+                    model.policy(batches[name])
+                ms[name].append(1e3 * (time.perf_counter() - t0) / args.calls)
+        report = {}
+        for name, model in models.items():
+            report[name] = {
+                "median_ms": statistics.median(ms[name]),
+                "linear_weight_mb": linear_weight_bytes(model.policy, batches[name]) / 2**20,
+                "matmul_share": matmul_share(model.policy, batches[name]),
+            }
+    print(
+        f"policy(obs) at a batch of {args.n_envs}, {args.threads} torch threads "
+        f"(median of {args.repeats} x {args.calls} calls):"
+    )
+    for name, r in report.items():
+        print(
+            f"  {name:36s} {r['median_ms']:6.2f} ms   linear weights read {r['linear_weight_mb']:5.1f} MB   "
+            f"matrix products {100 * r['matmul_share']:.0f}% of the call's CPU time"
+        )
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(
+                {
+                    "command": "python benchmarks/bench_acting.py " + shlex.join(sys.argv[1:]),
+                    "args": vars(args),
+                    "ms_per_call": ms,
+                    "models": report,
+                },
+                f,
+                indent=1,
+            )
+
+
+def linear_weight_bytes(policy: nn.Module, obs) -> int:
+    """Bytes of the weights of the linear layers one call of ``policy(obs)`` runs (each counted once per run)."""
+    seen: dict[int, int] = {}
+
+    def hook(module: nn.Module, _inputs, _output) -> None:
+        seen[id(module)] = sum(p.numel() * p.element_size() for p in module.parameters(recurse=False))
+
+    handles = [m.register_forward_hook(hook) for m in policy.modules() if isinstance(m, nn.Linear)]
+    try:
+        policy(obs)
+    finally:
+        for h in handles:
+            h.remove()
+    return sum(seen.values())
+
+
+def matmul_share(policy: nn.Module, obs, calls: int = 50) -> float:
+    """Share of the CPU time of ``calls`` calls of ``policy(obs)`` that is spent in matrix products (self time)."""
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(calls):
+            policy(obs)
+    events = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in events)
+    return sum(e.self_cpu_time_total for e in events if e.key in MATMULS) / total
+
+
+if __name__ == "__main__":
+    main()
