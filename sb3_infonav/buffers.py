@@ -26,6 +26,7 @@ class InfoNavRolloutBufferSamples(NamedTuple):
     oracle_next_views: th.Tensor  # x^gt_{t+1}, uint8, laid out like the observation's view_0
     oracle_shortest_actions: th.Tensor  # bitmask of every shortest first action, long (1 << a^gt_t without the info key)
     goal_in_views: th.Tensor  # bitmask of the views showing the goal object, long, -1 where the env does not say
+    goal_set_in_views: th.Tensor  # bitmask of the views facing which a stop succeeds, long, -1 where the env does not say
 
 
 class InfoNavRolloutBuffer(DictRolloutBuffer):
@@ -75,6 +76,7 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
         self.oracle_actions = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
         self.oracle_shortest_actions = np.zeros((self.buffer_size, self.n_envs), dtype=np.int64)
         self.goal_in_views = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
+        self.goal_set_in_views = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
         self.oracle_next_views = np.zeros((self.buffer_size, self.n_envs, *self.view_shape), dtype=np.uint8)
 
     def add(self, *args: Any, infos: Sequence[dict[str, Any]] | None = None, **kwargs: Any) -> None:
@@ -93,6 +95,7 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
                     shortest = 0 if label is None or label < 0 else 1 << int(label)
                 self.oracle_shortest_actions[self.pos, i] = shortest
                 self.goal_in_views[self.pos, i] = info.get("goal_in_views", -1)
+                self.goal_set_in_views[self.pos, i] = info.get("goal_set_in_views", -1)
                 view = info.get("oracle_next_view")
                 if view is not None:
                     np.copyto(self.oracle_next_views[self.pos, i], self._as_observation_layout(np.asarray(view)))
@@ -115,6 +118,7 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             self.oracle_actions = self.swap_and_flatten(self.oracle_actions)
             self.oracle_shortest_actions = self.swap_and_flatten(self.oracle_shortest_actions)
             self.goal_in_views = self.swap_and_flatten(self.goal_in_views)
+            self.goal_set_in_views = self.swap_and_flatten(self.goal_set_in_views)
             self.oracle_next_views = self.swap_and_flatten(self.oracle_next_views)
         yield from super().get(batch_size)  # type: ignore[misc]
 
@@ -125,6 +129,7 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             oracle_next_views=self.to_torch(self.oracle_next_views[batch_inds]),
             oracle_shortest_actions=self.to_torch(self.oracle_shortest_actions[batch_inds].flatten()),
             goal_in_views=self.to_torch(self.goal_in_views[batch_inds].flatten()),
+            goal_set_in_views=self.to_torch(self.goal_set_in_views[batch_inds].flatten()),
         )
 
     @property
@@ -148,16 +153,18 @@ class LabelledReplaySamples(NamedTuple):
     oracle_actions: th.Tensor
     oracle_shortest_actions: th.Tensor
     goal_in_views: th.Tensor
+    goal_set_in_views: th.Tensor
 
 
 #: the oracle labels a replayed transition keeps beside its features
-_LABEL_KEYS = ("oracle_actions", "oracle_shortest_actions", "goal_in_views")
+_LABEL_KEYS = ("oracle_actions", "oracle_shortest_actions", "goal_in_views", "goal_set_in_views")
 
 
 class LabelledReplay:
     """The last ``size`` labelled transitions, kept as the states of a frozen f: the supervised terms (the cross-entropy
-    to the shortest actions, the reconstruction, the KL, goal visibility) read only the state and its oracle labels,
-    which do not depend on the policy that visited the state, so they stay valid off-policy (DAgger's aggregated data).
+    to the shortest actions, the reconstruction, the KL, goal visibility, the goal set) read only the state and its
+    oracle labels, which do not depend on the policy that visited the state, so they stay valid off-policy (DAgger's
+    aggregated data).
 
     :param size: transitions kept (the oldest are overwritten)
     :param feature_dim: size of the extractor's features
@@ -174,6 +181,7 @@ class LabelledReplay:
         self.oracle_actions = th.full((size,), -1, dtype=th.long, device=device)
         self.oracle_shortest_actions = th.zeros((size,), dtype=th.long, device=device)
         self.goal_in_views = th.full((size,), -1, dtype=th.long, device=device)
+        self.goal_set_in_views = th.full((size,), -1, dtype=th.long, device=device)
 
     def __len__(self) -> int:
         return self.size if self.full else self.pos
@@ -190,6 +198,7 @@ class LabelledReplay:
         self.oracle_actions[rows] = labels.oracle_actions.long()
         self.oracle_shortest_actions[rows] = labels.oracle_shortest_actions.long()
         self.goal_in_views[rows] = labels.goal_in_views.long()
+        self.goal_set_in_views[rows] = labels.goal_set_in_views.long()
         self.full = self.full or self.pos + n >= self.size
         self.pos = (self.pos + n) % self.size
 
@@ -220,7 +229,8 @@ class LabelledReplay:
         if self.target_states is not None:
             self.target_states[:n] = targets.to(self.target_states.device)
         for key in _LABEL_KEYS:
-            getattr(self, key)[:n] = state[key].to(self.features.device)
+            if key in state:  # a replay saved before a label existed keeps -1 (unknown) for it
+                getattr(self, key)[:n] = state[key].to(self.features.device)
         self.pos, self.full = int(state["pos"]), bool(state["full"])
 
     def sample(self, batch_size: int) -> LabelledReplaySamples:
@@ -232,4 +242,5 @@ class LabelledReplay:
             self.oracle_actions[rows],
             self.oracle_shortest_actions[rows],
             self.goal_in_views[rows],
+            self.goal_set_in_views[rows],
         )

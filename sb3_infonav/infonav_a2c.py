@@ -8,7 +8,7 @@ The loss of one update, each term computed once on the rollout batch:
   + omega * (R_t - v(x_t, g))^2                          value (vf_coef)
   + pg_coef * A2C policy gradient + ent_coef * entropy   (0 in the paper; 1 and 0.01 give TD-A3C)
 
-With ``replay_steps`` the supervised terms (the first three and goal visibility) also take that many more
+With ``replay_steps`` the supervised terms (the first three, goal visibility and the goal set) also take that many more
 gradient steps per rollout on replayed labelled transitions (:class:`~sb3_infonav.buffers.LabelledReplay`).
 
 a^gt_t and x^gt_{t+1} are read from the step infos of the env (``oracle_action``, ``oracle_next_view``,
@@ -79,6 +79,8 @@ class LossTerms:
     :param policy_loss: the A2C policy-gradient loss -A_t log pi(a_t)
     :param entropy_loss: minus the mean entropy
     :param visibility_loss: binary cross-entropy of the per-view "goal visible" logits to the dataset's labels
+    :param goal_set_loss: binary cross-entropy of the per-view "a stop facing this view succeeds" logits to the
+        oracle's goal set (0 without the policy's goal-set head)
     :param oracle_accuracy: share of labelled states where the most likely action is a shortest one (one of
         ``oracle_shortest_actions``; a^gt_t itself for an env that gives only it)
     """
@@ -91,6 +93,7 @@ class LossTerms:
     entropy_loss: th.Tensor
     oracle_accuracy: th.Tensor
     visibility_loss: th.Tensor
+    goal_set_loss: th.Tensor
 
 
 class InfoNavA2C(A2C):
@@ -117,6 +120,10 @@ class InfoNavA2C(A2C):
     :param visibility_coef: weight of an auxiliary binary cross-entropy: from each view fused with the target, is the
         goal object visible in that view (``info["goal_in_views"]``, from the dataset's visible-object sets). Not in
         the paper; it supervises the view/target matching that navigation rests on
+    :param goal_set_coef: weight of an auxiliary binary cross-entropy: from each view fused with the target, would a
+        stop facing that view succeed (``info["goal_set_in_views"]``, the oracle's goal set). Not in the paper; the
+        stop's own criterion for all four views, where the cross-entropy sees it for the front view only. Needs
+        ``policy_kwargs=dict(goal_set_head=True)``
     :param ce_target: ``"shortest_actions"`` maximizes the probability of the set of shortest first actions,
         log sum_{a in A*} pi(a | x_t, g) (most states have two or more, and no image tells which has the lowest id);
         ``"oracle_action"`` is the cross-entropy to the single label a^gt_t (ties broken to the lowest id)
@@ -132,7 +139,7 @@ class InfoNavA2C(A2C):
         reward collapsing f). False lets the gradient into f through the target as well.
     :param replay_size: labelled transitions kept for replay (0: none); see ``replay_steps``
     :param replay_steps: after each rollout's update, this many more gradient steps of the supervised terms alone
-        (alpha E_1 + beta E_2 + gamma E_3 + visibility) on transitions drawn from the last ``replay_size``. Their
+        (alpha E_1 + beta E_2 + gamma E_3 + visibility + goal set) on transitions drawn from the last ``replay_size``. Their
         oracle labels do not depend on the policy that visited the state, so they stay valid off-policy; the value
         and policy-gradient terms are not replayed. Needs a frozen f (``policy_kwargs=dict(freeze_encoder=True)``):
         the replay keeps f's states, not the images
@@ -174,6 +181,7 @@ class InfoNavA2C(A2C):
         pg_coef: float = 0.0,
         ent_coef: float = 0.0,
         visibility_coef: float = 0.0,
+        goal_set_coef: float = 0.0,
         ce_target: str = "shortest_actions",
         loss_reduction: str = "mean",
         grad_share_interval: int = 100,
@@ -197,7 +205,7 @@ class InfoNavA2C(A2C):
         if loss_reduction not in ("mean", "sum"):
             raise ValueError(f"loss_reduction must be 'mean' or 'sum', got {loss_reduction!r}")
         self.ce_target, self.loss_reduction, self.grad_share_interval = ce_target, loss_reduction, int(grad_share_interval)
-        self.visibility_coef = visibility_coef
+        self.visibility_coef, self.goal_set_coef = visibility_coef, goal_set_coef
         self.detach_recon_target = detach_recon_target
         if replay_steps < 0 or replay_size < 0 or replay_batch_size < 1:
             raise ValueError(
@@ -307,7 +315,7 @@ class InfoNavA2C(A2C):
     @property
     def needs_oracle_labels(self) -> bool:
         """Whether a term of the loss reads a^gt_t or x^gt_{t+1}."""
-        return bool(self.ce_coef or self.recon_coef or self.kl_coef or self.visibility_coef)
+        return bool(self.ce_coef or self.recon_coef or self.kl_coef or self.visibility_coef or self.goal_set_coef)
 
     def _setup_model(self) -> None:
         if self.rollout_buffer_class is None:
@@ -322,6 +330,11 @@ class InfoNavA2C(A2C):
             raise TypeError(
                 "InfoNavA2C needs a policy with evaluate_labelled() (InfoNavPolicy, TDA3CPolicy), "
                 f"got {type(self.policy).__name__}"
+            )
+        if self.goal_set_coef and not getattr(self.policy, "goal_set_head", False):
+            raise ValueError(
+                f"goal_set_coef={self.goal_set_coef} trains the policy's goal-set head, which it has not: "
+                "pass policy_kwargs=dict(goal_set_head=True)"
             )
         if self.replay_steps:
             extractor = self.policy.features_extractor
@@ -447,10 +460,10 @@ class InfoNavA2C(A2C):
     def supervised_terms(
         self, out: LabelledEvaluation, labels: InfoNavRolloutBufferSamples | LabelledReplaySamples
     ) -> dict[str, th.Tensor]:
-        """The terms that read the oracle labels (E_1, E_2, E_3, goal visibility) and the oracle accuracy.
+        """The terms that read the oracle labels (E_1, E_2, E_3, goal visibility, goal set) and the oracle accuracy.
 
         :param out: the policy's pass over the labelled states
-        :param labels: their ``oracle_actions``, ``oracle_shortest_actions`` and ``goal_in_views``
+        :param labels: their ``oracle_actions``, ``oracle_shortest_actions``, ``goal_in_views`` and ``goal_set_in_views``
         """
         a_gt = labels.oracle_actions.long()
         labelled = (a_gt >= 0).float()  # -1: the goal is unreachable from that state
@@ -486,19 +499,16 @@ class InfoNavA2C(A2C):
                 # E_3: KL(q(z | x_t, g) || p(z | f(x_t), a^gt_t)), closed form in the log-variances
                 kl_loss = _masked_mean(reduce(gaussian_kl(*imagination.posterior, *imagination.prior)), labelled)
 
-        # auxiliary: is the goal visible in view k (bit k of goal_in_views; -1 where the env gives no label)
-        visibility_loss = zero
-        if out.goal_logits is not None:
-            known = labels.goal_in_views.long() >= 0
-            k = th.arange(out.goal_logits.shape[1], device=out.goal_logits.device)
-            visible = ((labels.goal_in_views.long().clamp(min=0).unsqueeze(1) >> k) & 1).float()
-            bce = F.binary_cross_entropy_with_logits(out.goal_logits, visible, reduction="none").mean(dim=1)
-            visibility_loss = _masked_mean(bce, known.float())
+        # auxiliary: is the goal visible in view k (bit k of goal_in_views), would a stop facing view k succeed (bit k
+        # of goal_set_in_views); -1 where the env gives no label
+        visibility_loss = _per_view_bce(out.goal_logits, labels.goal_in_views, zero)
+        goal_set_loss = _per_view_bce(out.goal_set_logits, labels.goal_set_in_views, zero)
         return dict(
             ce_loss=ce_loss,
             recon_loss=recon_loss,
             kl_loss=kl_loss,
             visibility_loss=visibility_loss,
+            goal_set_loss=goal_set_loss,
             oracle_accuracy=oracle_accuracy,
         )
 
@@ -514,6 +524,7 @@ class InfoNavA2C(A2C):
             "policy_loss": self.pg_coef,
             "entropy_loss": self.ent_coef,
             "visibility_loss": self.visibility_coef,
+            "goal_set_loss": self.goal_set_coef,
         }
         return {name: w * terms[name] for name, w in weights.items() if w and name in terms}
 
@@ -617,6 +628,18 @@ class InfoNavA2C(A2C):
             terms = self.replay_step()
         self.logger.record("train/replay_ce_loss", terms["ce_loss"].item())
         self.logger.record("train/replay_oracle_accuracy", terms["oracle_accuracy"].item())
+
+
+def _per_view_bce(logits: th.Tensor | None, bits: th.Tensor, zero: th.Tensor) -> th.Tensor:
+    """Mean binary cross-entropy of (N, n_views) logits to bit k of each label bitmask, over the labelled rows (a
+    label of -1 is unknown); ``zero`` without logits."""
+    if logits is None:
+        return zero
+    known = bits.long() >= 0
+    k = th.arange(logits.shape[1], device=logits.device)
+    target = ((bits.long().clamp(min=0).unsqueeze(1) >> k) & 1).float()
+    bce = F.binary_cross_entropy_with_logits(logits, target, reduction="none").mean(dim=1)
+    return _masked_mean(bce, known.float())
 
 
 def _package_version() -> str:

@@ -47,6 +47,7 @@ class LabelledEvaluation:
     :param imagination: the imagination module's outputs; None for a policy without one
     :param target_state: f(x^gt_{t+1}), from the same pass of f as the observation; None when not needed
     :param goal_logits: (N, n_views) logits that the goal is visible in each view
+    :param goal_set_logits: (N, n_views) logits that a stop facing each view would succeed; None without the head
     """
 
     values: th.Tensor
@@ -56,6 +57,7 @@ class LabelledEvaluation:
     imagination: Imagination | None = None
     target_state: th.Tensor | None = None
     goal_logits: th.Tensor | None = None
+    goal_set_logits: th.Tensor | None = None
 
     def float(self) -> LabelledEvaluation:
         """The same outputs in float32 (a pass under bfloat16 autocast gives bfloat16 ones), so that the loss terms
@@ -113,6 +115,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         fusion: str = "concat",
         state_dropout: float = 0.0,
         value_init_gain: float = 0.01,
+        goal_set_head: bool = False,
         **kwargs: Any,
     ) -> None:
         if not isinstance(action_space, spaces.Discrete):
@@ -125,7 +128,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         )
         self.encoder, self.state_dim, self.controller_arch = encoder, state_dim, tuple(controller_arch)
         self.freeze_encoder, self.thumbnail, self.fusion = freeze_encoder, thumbnail, fusion
-        self.state_dropout, self.value_init_gain = state_dropout, value_init_gain
+        self.state_dropout, self.value_init_gain, self.goal_set_head = state_dropout, value_init_gain, goal_set_head
         features_extractor_kwargs = {
             **(features_extractor_kwargs or {}),
             "encoder": encoder,
@@ -166,6 +169,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             fusion=self.fusion,
             state_dropout=self.state_dropout,
             value_init_gain=self.value_init_gain,
+            goal_set_head=self.goal_set_head,
         )
         return data
 
@@ -282,6 +286,8 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         (see :class:`~sb3_infonav.torch_layers.StateDropout`; 0, the paper: none)
     :param value_init_gain: orthogonal-init gain of the critic's head (SB3's: 1; ``ortho_init=False`` ignores it).
         0.01, the actor head's, keeps the value loss from swamping the cross-entropy in the shared layers
+    :param goal_set_head: a head that tells, per view fused with the target, whether a stop facing it would succeed
+        (trained by ``InfoNavA2C(goal_set_coef=)`` from ``info["goal_set_in_views"]``)
     :param features_extractor_class: the extractor holding f
     :param features_extractor_kwargs: more kwargs for it
     :param kwargs: the remaining :class:`~stable_baselines3.common.policies.ActorCriticPolicy` kwargs
@@ -340,6 +346,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             embed_prior_action=self.embed_prior_action,
             fusion=self.fusion,
             state_dropout=self.state_dropout,
+            goal_set_head=self.goal_set_head,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
@@ -371,7 +378,9 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         """Values, log-probabilities, logits and the imagination with the prior (see :meth:`evaluate_labelled`)."""
         imagination = self.mlp_extractor.imagine(features, oracle_actions=oracle_actions)
         values, log_prob, entropy, logits = self._evaluate(imagination.latent, actions)
-        return LabelledEvaluation(values, log_prob, entropy, logits, imagination, target_state, imagination.goal_logits)
+        return LabelledEvaluation(
+            values, log_prob, entropy, logits, imagination, target_state, imagination.goal_logits, imagination.goal_set_logits
+        )
 
 
 class TDA3CPolicy(_SharedEncoderPolicy):
@@ -425,7 +434,12 @@ class TDA3CPolicy(_SharedEncoderPolicy):
 
     def _build_mlp_extractor(self) -> None:
         self.mlp_extractor = TargetDrivenModule(
-            self.features_extractor, self.controller_arch, self.activation_fn, self.fusion, self.state_dropout
+            self.features_extractor,
+            self.controller_arch,
+            self.activation_fn,
+            self.fusion,
+            self.state_dropout,
+            self.goal_set_head,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
@@ -438,8 +452,8 @@ class TDA3CPolicy(_SharedEncoderPolicy):
     ) -> LabelledEvaluation:
         """Values, log-probabilities and logits of a labelled batch (no imagination: a^gt_t and f(x^gt_{t+1}) are
         unused; the cross-entropy reads the logits)."""
-        latent, goal_logits = self.mlp_extractor.forward_labelled(features)
-        return LabelledEvaluation(*self._evaluate(latent, actions), goal_logits=goal_logits)
+        latent, goal_logits, goal_set_logits = self.mlp_extractor.forward_labelled(features)
+        return LabelledEvaluation(*self._evaluate(latent, actions), goal_logits=goal_logits, goal_set_logits=goal_set_logits)
 
 
 MultiInputPolicy = InfoNavPolicy

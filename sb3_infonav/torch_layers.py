@@ -397,22 +397,28 @@ class ViewTargetFusion(nn.Module):
     """Fig. 6(b): each view state concatenated with the goal state, a shared MLP, the results concatenated.
 
     It also gives, per view, the logit that the goal object is visible in that view (:meth:`goal_logits`), an
-    auxiliary output trained from the dataset's visibility labels when ``visibility_coef`` > 0.
+    auxiliary output trained from the dataset's visibility labels when ``visibility_coef`` > 0, and with
+    ``goal_set_head`` the logit that a stop facing that view would succeed (:meth:`goal_set_logits`, trained when
+    ``goal_set_coef`` > 0).
 
     :param state_dim: size of a state
     :param activation_fn: activation of the MLP
     :param fusion: ``"concat"`` ([view, goal], the paper) or ``"match"`` ([view, goal, view * goal, |view - goal|],
         a Siamese comparison: whether a view is the target's is then a function of their difference, which
         carries over to unseen houses better than one learned from the pair)
+    :param goal_set_head: also a head for :meth:`goal_set_logits`
     """
 
-    def __init__(self, state_dim: int, activation_fn: type[nn.Module] = nn.ReLU, fusion: str = "concat") -> None:
+    def __init__(
+        self, state_dim: int, activation_fn: type[nn.Module] = nn.ReLU, fusion: str = "concat", goal_set_head: bool = False
+    ) -> None:
         super().__init__()
         if fusion not in FUSIONS:
             raise ValueError(f"fusion must be one of {FUSIONS}, got {fusion!r}")
         self.state_dim, self.match = state_dim, fusion == "match"
         self.net = mlp((4 if self.match else 2) * state_dim, [state_dim, state_dim], activation_fn)
         self.goal_visible = nn.Linear(state_dim, 1)
+        self.goal_set = nn.Linear(state_dim, 1) if goal_set_head else None
 
     def forward(self, views: th.Tensor, goal: th.Tensor) -> th.Tensor:
         goal = goal.unsqueeze(1).expand_as(views)
@@ -422,6 +428,12 @@ class ViewTargetFusion(nn.Module):
     def goal_logits(self, fused: th.Tensor) -> th.Tensor:
         """(N, n_views) logits that the goal is visible in each view, from the fused states."""
         return self.goal_visible(fused.reshape(fused.shape[0], -1, self.state_dim)).squeeze(-1)
+
+    def goal_set_logits(self, fused: th.Tensor) -> th.Tensor | None:
+        """(N, n_views) logits that a stop facing each view would succeed (None without ``goal_set_head``)."""
+        if self.goal_set is None:
+            return None
+        return self.goal_set(fused.reshape(fused.shape[0], -1, self.state_dim)).squeeze(-1)
 
 
 class DiagonalGaussian(nn.Module):
@@ -473,6 +485,8 @@ class Imagination:
     :param prior: (mean, log-variance) of the prior, when oracle actions were given (zeros for N(0, I))
     :param prior_next_state: s_{t+1} generated from a sample of the conditional prior, when oracle actions were given
     :param goal_logits: (N, n_views) logits that the goal is visible in each view, when oracle actions were given
+    :param goal_set_logits: (N, n_views) logits that a stop facing each view would succeed, when oracle actions
+        were given and the fusion has the head
     """
 
     latent: th.Tensor
@@ -481,6 +495,7 @@ class Imagination:
     prior: tuple[th.Tensor, th.Tensor] | None = None
     prior_next_state: th.Tensor | None = None
     goal_logits: th.Tensor | None = None
+    goal_set_logits: th.Tensor | None = None
 
 
 class ImaginationModule(nn.Module):
@@ -500,6 +515,7 @@ class ImaginationModule(nn.Module):
         authors' code does (a raw 7-d one-hot among 519 inputs); False concatenates the one-hot itself
     :param fusion: how each view state is joined with the goal state (see :class:`ViewTargetFusion`)
     :param state_dropout: hide this share of the state dimensions of each training sample (see :class:`StateDropout`)
+    :param goal_set_head: the fusion also gives the per-view goal-set logits (see :class:`ViewTargetFusion`)
     """
 
     def __init__(
@@ -515,6 +531,7 @@ class ImaginationModule(nn.Module):
         embed_prior_action: bool = True,
         fusion: str = "concat",
         state_dropout: float = 0.0,
+        goal_set_head: bool = False,
     ) -> None:
         super().__init__()
         if generator not in ("stochastic", "deterministic"):
@@ -527,7 +544,7 @@ class ImaginationModule(nn.Module):
         self.layout = extractor.layout
         self.n_actions, self.stochastic, self.conditional_prior = n_actions, generator == "stochastic", prior == "conditional"
         self.state_dropout = StateDropout(state_dropout)
-        self.fusion = ViewTargetFusion(s, activation_fn, fusion)
+        self.fusion = ViewTargetFusion(s, activation_fn, fusion, goal_set_head)
         self.posterior: DiagonalGaussian | None = None
         self.prior: DiagonalGaussian | None = None
         if self.stochastic:
@@ -558,10 +575,13 @@ class ImaginationModule(nn.Module):
         views, goal = self.state_dropout(views, goal)
         front = views[:, 0]
         fused = self.fusion(views, goal)
-        goal_logits = None if oracle_actions is None else self.fusion.goal_logits(fused)
+        goal_logits = goal_set_logits = None
+        if oracle_actions is not None:
+            goal_logits, goal_set_logits = self.fusion.goal_logits(fused), self.fusion.goal_set_logits(fused)
         if self.posterior is None:
             next_state = self.generator(fused)
-            return Imagination(self.controller(front, next_state, prev), next_state, goal_logits=goal_logits)
+            latent = self.controller(front, next_state, prev)
+            return Imagination(latent, next_state, goal_logits=goal_logits, goal_set_logits=goal_set_logits)
         mean, log_var = self.posterior(fused)
         z = mean if deterministic else mean + (0.5 * log_var).exp() * th.randn_like(mean)
         prior = prior_next_state = None
@@ -577,7 +597,7 @@ class ImaginationModule(nn.Module):
             # one generator pass for the posterior and the prior sample
             next_state, prior_next_state = self.generator(th.cat([z, z_prior])).split(z.shape[0])
         latent = self.controller(front, next_state, prev)
-        return Imagination(latent, next_state, (mean, log_var), prior, prior_next_state, goal_logits)
+        return Imagination(latent, next_state, (mean, log_var), prior, prior_next_state, goal_logits, goal_set_logits)
 
     def forward(self, features: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
         latent = self.imagine(features, deterministic=deterministic).latent
@@ -599,6 +619,7 @@ class TargetDrivenModule(nn.Module):
     :param activation_fn: activation of the MLPs
     :param fusion: how each view state is joined with the goal state (see :class:`ViewTargetFusion`)
     :param state_dropout: hide this share of the state dimensions of each training sample (see :class:`StateDropout`)
+    :param goal_set_head: the fusion also gives the per-view goal-set logits (see :class:`ViewTargetFusion`)
     """
 
     def __init__(
@@ -608,12 +629,13 @@ class TargetDrivenModule(nn.Module):
         activation_fn: type[nn.Module] = nn.ReLU,
         fusion: str = "concat",
         state_dropout: float = 0.0,
+        goal_set_head: bool = False,
     ) -> None:
         super().__init__()
         s = extractor.state_dim
         self.layout = extractor.layout
         self.state_dropout = StateDropout(state_dropout)
-        self.fusion = ViewTargetFusion(s, activation_fn, fusion)
+        self.fusion = ViewTargetFusion(s, activation_fn, fusion, goal_set_head)
         self.joint = mlp(extractor.n_views * s, [2 * s, s], activation_fn)
         self.controller = Controller(s, extractor.n_prev, controller_arch, activation_fn)
         self.latent_dim_pi = self.latent_dim_vf = self.controller.latent_dim
@@ -621,12 +643,13 @@ class TargetDrivenModule(nn.Module):
     def forward_actor(self, features: th.Tensor) -> th.Tensor:
         return self.forward_labelled(features)[0]
 
-    def forward_labelled(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """The latent and the per-view goal-visibility logits."""
+    def forward_labelled(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
+        """The latent, the per-view goal-visibility logits and the per-view goal-set logits (None without the head)."""
         views, goal, prev = split_features(features, self.layout)
         views, goal = self.state_dropout(views, goal)
         fused = self.fusion(views, goal)
-        return self.controller(views[:, 0], self.joint(fused), prev), self.fusion.goal_logits(fused)
+        latent = self.controller(views[:, 0], self.joint(fused), prev)
+        return latent, self.fusion.goal_logits(fused), self.fusion.goal_set_logits(fused)
 
     def forward_critic(self, features: th.Tensor) -> th.Tensor:
         return self.forward_actor(features)

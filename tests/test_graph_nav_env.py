@@ -349,6 +349,29 @@ def test_goal_in_views_follows_the_visible_objects_of_each_view(env):
     assert seen
 
 
+def test_goal_set_in_views_says_where_a_stop_facing_each_view_succeeds(env):
+    scene = env.scene_graph("testhouse")
+    views = np.asarray(scene.views)
+    near = 0
+    for task in all_tasks(env)[::5]:
+        field = env._runtimes["testhouse"].oracle.field(task.goal_object, task.target_view)
+        expected = (field.goal[views].astype(int) << np.arange(4)).sum(axis=1)
+        assert np.array_equal(field.goal_views, expected) and np.array_equal(field.goal_views & 1, field.goal)
+        # the oracle's path ends facing the goal: the info of its stop has bit 0, of the step before it the state then
+        env.reset(options={"task": task})
+        s, info = task.start, None
+        while True:
+            a = int(field.oracle_action[s])
+            _, _, terminated, _, info = env.step(a)
+            assert info["goal_set_in_views"] == expected[s]
+            near += expected[s] > 0 and not field.goal[s]  # facing away from a goal place, a turn short of it
+            if terminated:
+                break
+            s = int(scene.transitions[s, a])
+        assert info["goal_set_in_views"] & 1 and info["is_success"]
+    assert near
+
+
 SUBPROC_BY_ID = """\
 import sb3_infonav
 from stable_baselines3.common.env_util import make_vec_env

@@ -207,3 +207,46 @@ def test_learning_smoke_on_the_test_house():
     accuracy_after, success_after = _test_house_scores(model, env_kwargs, deterministic=False)
     assert accuracy_after >= accuracy_before + 0.2
     assert success_after >= success_before + 0.15
+
+
+@pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
+def test_the_goal_set_term_reads_the_envs_goal_set_bits_and_trains_its_head(policy, tmp_path):
+    from cue_env import SMALL_TDA3C
+
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=4, seed=0, env_kwargs=dict(resolution=16))
+    small = SMALL_TDA3C if policy == "TDA3CPolicy" else SMALL_POLICY
+    with pytest.raises(ValueError, match=r"goal_set_head=True"):
+        InfoNavA2C(policy, env, seed=0, device="cpu", goal_set_coef=1.0, policy_kwargs=small)
+    model = InfoNavA2C(
+        policy,
+        env,
+        n_steps=50,
+        seed=0,
+        device="cpu",
+        goal_set_coef=1.0,
+        use_rms_prop=False,
+        learning_rate=1e-3,
+        policy_kwargs={**small, "goal_set_head": True},
+    )
+    buffer = collect(model)
+    # bit 0 is the front view's: a stop there succeeds exactly where the oracle says stop
+    stored = buffer.goal_set_in_views
+    assert (stored >= 0).all() and np.array_equal(stored & 1, (buffer.oracle_actions == 6).astype(int))
+    batch = next(buffer.get(batch_size=None))
+    model.policy.set_training_mode(False)
+    before = model.loss_terms(batch).goal_set_loss.item()
+    assert before > 0
+    for _ in range(40):
+        model.policy.set_training_mode(True)
+        model._optimize({"goal_set_loss": model.loss_terms(batch).goal_set_loss})
+    model.policy.set_training_mode(False)
+    assert model.loss_terms(batch).goal_set_loss.item() < 0.5 * before
+    # a model saved with the head loads with it
+    model.save(tmp_path / "model.zip")
+    loaded = InfoNavA2C.load(tmp_path / "model.zip", env=env, device="cpu")
+    assert loaded.policy.goal_set_head and loaded.goal_set_coef == 1.0
+    for (name, a), b in zip(model.policy.state_dict().items(), loaded.policy.state_dict().values()):
+        assert th.equal(a, b), name
+    # without the head the term is 0
+    plain = make_model()
+    assert plain.loss_terms(next(collect(plain).get(batch_size=None))).goal_set_loss.item() == 0.0

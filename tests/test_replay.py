@@ -34,6 +34,7 @@ def test_the_replay_is_a_ring_of_the_latest_transitions():
             self.oracle_actions = th.tensor(ids)
             self.oracle_shortest_actions = th.tensor(ids) * 0 + 1
             self.goal_in_views = th.tensor(ids) * 0 - 1
+            self.goal_set_in_views = th.tensor(ids) * 0 - 1
 
     replay.add(th.tensor([[0.0, 0], [1, 1], [2, 2]]), None, Labels([0, 1, 2]))
     assert len(replay) == 3
@@ -136,8 +137,20 @@ def test_a_saved_replay_comes_back_whole_into_a_loaded_model_and_a_mismatch_is_n
     assert len(loaded.replay) == 0  # not in the .zip
     loaded.load_replay_buffer(tmp_path / "replay.pt")
     assert (loaded.replay.pos, loaded.replay.full) == (24, True)
-    for key in ("features", "target_states", "oracle_actions", "oracle_shortest_actions", "goal_in_views"):
+    for key in (
+        "features",
+        "target_states",
+        "oracle_actions",
+        "oracle_shortest_actions",
+        "goal_in_views",
+        "goal_set_in_views",
+    ):
         assert th.equal(getattr(loaded.replay, key), getattr(model.replay, key)), key
+    # a replay saved before the goal-set labels existed loads, with those labels unknown (-1)
+    old = th.load(tmp_path / "replay.pt", weights_only=True)
+    del old["goal_set_in_views"]
+    loaded.replay.load_state_dict(old)
+    assert (loaded.replay.goal_set_in_views == -1).all() and th.equal(loaded.replay.features, model.replay.features)
 
     with pytest.raises(ValueError, match=r"replay\.pt holds a replay of .*\(40, .*this model's replay is \(64, "):
         make_model(replay_size=64, replay_steps=1).load_replay_buffer(tmp_path / "replay.pt")

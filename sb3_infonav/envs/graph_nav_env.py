@@ -3,8 +3,9 @@
 The agent sees four views around it and an image of the target, acts in the paper's seven
 actions, and is rewarded by Eq. 1. Every step also returns the oracle labels of the state it
 acted in (``oracle_action``, ``oracle_next_view``, ``oracle_shortest_actions``, the bitmask of
-every action that starts a shortest path, and ``goal_in_views``, the bitmask of the views in which
-the goal object is visible) so that the regularized objective can be trained from the
+every action that starts a shortest path, ``goal_in_views``, the bitmask of the views in which
+the goal object is visible, and ``goal_set_in_views``, the bitmask of the views facing which a stop would
+succeed) so that the regularized objective can be trained from the
 ``info`` dicts. A step is index arithmetic on memory-mapped arrays.
 """
 
@@ -330,7 +331,7 @@ class GraphNavEnv(gym.Env):
         if not (0 <= task.start < rt.scene.num_states) or self._field.action_distance[task.start] < 0:
             raise ValueError(f"task {task}: the goal set is not reachable from start state {task.start}")
         # Python containers for the hot path
-        self._oracle, self._goal, self._geodesic, self._shortest_actions = self._field.lists
+        self._oracle, self._goal, self._geodesic, self._shortest_actions, self._goal_set_views = self._field.lists
         self._goal_visible = rt.goal_in_views(task.goal_object)
         self._images = rt.images
         self._target_view = task.target_view
@@ -407,6 +408,7 @@ class GraphNavEnv(gym.Env):
             "oracle_action": label,
             "oracle_shortest_actions": self._shortest_actions[s],
             "goal_in_views": self._goal_visible[s],
+            "goal_set_in_views": self._goal_set_views[s],
             "oracle_next_view": obs.pop("_extra"),
             "geodesic_distance": geo,
             "collided": collided,

@@ -32,6 +32,8 @@ class GoalField:
         stop inside the goal set, 0 if unreachable); ``oracle_action`` is its lowest set bit
     :param geodesic: float32 (L,): geodesic distance in metres from each location to the nearest goal location
     :param starts: int32: states outside the goal set from which it is reachable (valid task starts)
+    :param goal_views: uint8 (S,): bit k set when stopping would succeed after turning to view_k (the state of
+        view_k is in the goal set); bit 0 is ``goal`` itself
     """
 
     goal: np.ndarray
@@ -40,14 +42,21 @@ class GoalField:
     shortest_actions: np.ndarray
     geodesic: np.ndarray
     starts: np.ndarray
+    goal_views: np.ndarray
 
     @property
-    def lists(self) -> tuple[list, list, list, list]:
-        """oracle_action, goal, geodesic, shortest_actions as Python lists: the env's step indexes them with Python
+    def lists(self) -> tuple[list, list, list, list, list]:
+        """oracle_action, goal, geodesic, shortest_actions, goal_views as Python lists: the env's step indexes them with Python
         ints (faster than numpy scalars). Made at each reset, not cached: with its lists a field takes about 4x the
         memory of its arrays (32 against 9 KB for 732 states), and a worker's cache of the goal sets it has seen
         grows for hours (SynthHouse train: 9054 of them, about 270 MiB per worker with lists, 72 MiB without)."""
-        return self.oracle_action.tolist(), self.goal.tolist(), self.geodesic.tolist(), self.shortest_actions.tolist()
+        return (
+            self.oracle_action.tolist(),
+            self.goal.tolist(),
+            self.geodesic.tolist(),
+            self.shortest_actions.tolist(),
+            self.goal_views.tolist(),
+        )
 
 
 class SceneOracle:
@@ -157,6 +166,8 @@ class SceneOracle:
         goal_locations = np.unique(np.asarray(self.scene.location)[goal_states])
         geodesic = dijkstra(self._locations, directed=False, indices=goal_locations, min_only=True).astype(np.float32)
         starts = np.flatnonzero(reachable & ~goal).astype(np.int32)
-        for arr in (goal, action_distance, oracle, shortest, geodesic, starts):
+        goal_views = (goal[np.asarray(self.scene.views)].astype(np.uint8) << np.arange(4, dtype=np.uint8)).sum(axis=1)
+        goal_views = goal_views.astype(np.uint8)
+        for arr in (goal, action_distance, oracle, shortest, geodesic, starts, goal_views):
             arr.flags.writeable = False
-        return GoalField(goal, action_distance, oracle, shortest, geodesic, starts)
+        return GoalField(goal, action_distance, oracle, shortest, geodesic, starts, goal_views)
