@@ -7,7 +7,7 @@ Each ``--row NAME=PATTERN[,PATTERN...]`` names globs of evaluation directories (
 metrics files (the committed ``docs/results/runs/RUN/test_{targets}_metrics.json``), with ``{targets}`` standing
 for known / novel. Values are % over the 250 tasks of each list; ``±`` is the standard deviation over
 seeds (population, ddof 0), absent with one seed. A summary key that a record predates is computed from its
-episodes.
+episodes; a value that some of a row's records cannot give (older ones kept no episodes) is left out as "-".
 """
 
 from __future__ import annotations
@@ -57,6 +57,8 @@ def main() -> None:
             cells, values = [], {}
             for key, _ in METRICS:
                 xs = np.array([100 * d["summary"][key] for d in docs if d["summary"].get(key) is not None])
+                if len(xs) < len(docs):  # a mean over some of the row's seeds would read as one over all of them
+                    xs = xs[:0]
                 values[key] = {"mean": float(xs.mean()), "std": float(xs.std()), "per_seed": xs.tolist()} if len(xs) else None
                 cells.append("-" if not len(xs) else f"{xs.mean():.1f}" + (f" ± {xs.std():.1f}" if len(xs) > 1 else ""))
             models = [d["config"]["model"] for d in docs]
