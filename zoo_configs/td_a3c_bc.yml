@@ -11,7 +11,7 @@
 
 InfoNav/SynthHouse-v0:
   # As infonav_a2c.yml (the CPU default), except: TDA3CPolicy (no imagination module), so no reconstruction and no KL.
-  # Measured at 250k steps, seeds 0 and 1 (README "Results", docs/results/runs/td04_s*).
+  # Measured at 250k steps, seeds 0, 1 and 2 (README "Results", docs/results/runs/td04_s*).
   n_envs: 6
   n_timesteps: !!float 250000
   policy: TDA3CPolicy
