@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-from cue_env import SMALL_POLICY, CueEnv, DropInfo, cue_accuracy, cue_of
+from cue_env import SMALL_POLICY, SMALL_TDA3C, CueEnv, DropInfo, cue_accuracy, cue_of
 from stable_baselines3 import A2C
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -211,8 +211,6 @@ def test_learning_smoke_on_the_test_house():
 
 @pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
 def test_the_goal_set_term_reads_the_envs_goal_set_bits_and_trains_its_head(policy, tmp_path):
-    from cue_env import SMALL_TDA3C
-
     env = make_vec_env("InfoNav/TestHouse-v0", n_envs=4, seed=0, env_kwargs=dict(resolution=16))
     small = SMALL_TDA3C if policy == "TDA3CPolicy" else SMALL_POLICY
     with pytest.raises(ValueError, match=r"goal_set_head=True"):
