@@ -25,11 +25,14 @@ import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_infonav  # noqa: F401
+from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
+
 from sb3_infonav import InfoNavA2C
 from sb3_infonav.diagnostics import collect_labelled_samples, fit_labelled_samples
 
 CPU = dict(state_dim=256, latent_dim=128, controller_arch=(256, 128))
 BEFORE_POLICY = dict(linear_generator=False, embed_prior_action=False)
+TF_LIKE = dict(alpha=0.99, eps=1e-5, weight_decay=0)
 BEFORE_ALGO = dict(loss_reduction="sum", ce_target="oracle_action", learning_rate=5e-4)
 
 # name: (policy kwargs, InfoNavA2C kwargs), each on top of the CPU sizes
@@ -49,6 +52,9 @@ VARIANTS: dict[str, tuple[dict, dict]] = {
     # the critic head's init: SB3's gain 1 against the class default 0.01 (the actor head's)
     "+all, RMSprop 1e-4, value gain 1": (dict(value_init_gain=1.0), dict(learning_rate=1e-4)),
     "+all, RMSprop 1e-3, value gain 1": (dict(value_init_gain=1.0), dict(learning_rate=1e-3)),
+    # TensorFlow's RMSprop (SB3's RMSpropTFLike) starts its square average at 1, not 0: no 10x first steps
+    "+all, RMSprop 1e-4, TF-like": (dict(optimizer_class=RMSpropTFLike, optimizer_kwargs=TF_LIKE), dict(learning_rate=1e-4)),
+    "+all, RMSprop 1e-3, TF-like": (dict(optimizer_class=RMSpropTFLike, optimizer_kwargs=TF_LIKE), dict(learning_rate=1e-3)),
 }
 
 

@@ -372,6 +372,46 @@ def test_goal_set_in_views_says_where_a_stop_facing_each_view_succeeds(env):
     assert near
 
 
+def test_label_distance_leads_the_labels_to_the_target_views_place_and_keeps_the_goal_set(scene):
+    env = GraphNavEnv([scene], goal_classes=GOALS, label_distance=0.0)
+    plain = GraphNavEnv([scene], goal_classes=GOALS)
+    loc = np.asarray(scene.location)
+    longer = early = 0
+    for task in all_tasks(plain)[::7]:
+        field = plain._runtimes["testhouse"].oracle.field(task.goal_object, task.target_view)
+        env.reset(options={"task": task})
+        steps, info = 0, {}
+        while True:  # follow the labels: they stop only at the target view's place
+            a = env.oracle_action()
+            state = env._state
+            _, _, terminated, truncated, info = env.step(a)
+            assert info["oracle_action"] == a and info["oracle_shortest_actions"] & (1 << a)
+            assert info["goal_set_in_views"] == field.goal_views[state]  # the goal set's, not the labels'
+            steps += 1
+            if terminated or truncated:
+                break
+        assert terminated and info["is_success"] and loc[state] == loc[task.target_view]
+        longer += steps > field.action_distance[task.start] + 1
+        # a stop inside the goal set but short of the label set still succeeds
+        inner = env._runtimes["testhouse"].oracle.field(task.goal_object, task.target_view, 0.0)
+        edge = np.flatnonzero(field.goal & ~inner.goal)
+        if len(edge):
+            env.reset(options={"task": NavTask("testhouse", int(edge[0]), task.goal_object, task.goal_class, task.target_view)})
+            assert env.oracle_action() != STOP
+            for _ in range(4):  # a full turn: back in the same state, past Eq. 1's first step
+                env.step(ROTATE_CW)
+            _, reward, terminated, _, info = env.step(STOP)
+            assert terminated and info["is_success"] and reward == env.reward_success
+            early += 1
+    assert longer and early
+
+
+@pytest.mark.parametrize("bad", [-0.1, 5.0, "near", True])
+def test_label_distance_outside_the_goal_set_is_refused(scene, bad):
+    with pytest.raises(ValueError, match="label_distance"):
+        GraphNavEnv([scene], goal_classes=GOALS, label_distance=bad)
+
+
 SUBPROC_BY_ID = """\
 import sb3_infonav
 from stable_baselines3.common.env_util import make_vec_env

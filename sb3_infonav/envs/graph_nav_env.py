@@ -94,6 +94,12 @@ class GraphNavEnv(gym.Env):
     :param target_mode: ``"image"`` (the paper) or ``"label"`` (a one-hot goal class, as TD-Semantic)
     :param max_steps: the episode is truncated after this many actions (100 in the paper)
     :param success_distance: metres from the target view; the scene's own threshold when None
+    :param label_distance: metres from the target view of the set the oracle labels lead to (``oracle_action``,
+        ``oracle_shortest_actions``, ``oracle_next_view``); at most the success distance, the goal set itself when
+        None. Success, reward and ``goal_set_in_views`` keep the goal set. With 0 the labels stop only where the
+        target image was taken, so the agent learns to stop where its view matches the target image rather than at
+        the edge of the success radius, where a stop one move short fails; where the smaller set cannot be reached
+        the goal set's labels stand
     :param reward_first_step: reward of the first action (Eq. 1, t = 0)
     :param reward_success: reward of a successful stop
     :param reward_collision: reward of a move into an obstacle (the agent stays)
@@ -125,6 +131,7 @@ class GraphNavEnv(gym.Env):
         reward_wrong_stop: float | None = None,
         render_mode: str | None = None,
         prev_collision: bool = False,
+        label_distance: float | None = None,
     ) -> None:
         super().__init__()
         if targets not in ("known", "novel", "all"):
@@ -148,6 +155,7 @@ class GraphNavEnv(gym.Env):
             raise ValueError(f"prev_collision must be True or False, got {prev_collision!r}")
         self.prev_collision = bool(prev_collision)
         self._runtimes = {s.name: _SceneRuntime(s, modality, resolution) for s in chosen}
+        self.label_distance = self._check_label_distance(label_distance, success_distance, chosen)
         self.scene_names = list(self._runtimes)
 
         # the goal classes of each scene, per split/targets, in a fixed order (the label vocabulary)
@@ -212,6 +220,32 @@ class GraphNavEnv(gym.Env):
         self.task: NavTask | None = None
 
     # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _check_label_distance(
+        label_distance: Any, success_distance: float | None, scenes: Sequence[SceneGraph]
+    ) -> float | None:
+        if label_distance is None:
+            return None
+        if isinstance(label_distance, bool) or not isinstance(label_distance, (int, float, np.integer, np.floating)):
+            raise ValueError(f"label_distance must be None or a distance in metres, got {label_distance!r}")
+        for scene in scenes:
+            d = scene.success_distance if success_distance is None else success_distance
+            if not 0 <= label_distance <= d:
+                raise ValueError(
+                    f"label_distance must be in [0, {d}] (the success distance of scene {scene.name!r}, metres), "
+                    f"got {label_distance!r}: the labels must lead into the goal set"
+                )
+        return float(label_distance)
+
+    def _labels(self, rt: _SceneRuntime, task: NavTask) -> tuple[list, list]:
+        """oracle_action and oracle_shortest_actions of every state, toward the label set (see ``label_distance``)."""
+        f = self._field
+        inner = rt.oracle.field(task.goal_object, task.target_view, self.label_distance)
+        reach = inner.action_distance >= 0
+        oracle = np.where(reach, inner.oracle_action, f.oracle_action)
+        shortest = np.where(reach, inner.shortest_actions, f.shortest_actions)
+        return oracle.tolist(), shortest.tolist()
+
     def _allowed_classes(self, goal_classes: Any, category: str) -> list[str]:
         if goal_classes is None:
             return sorted({c for rt in self._runtimes.values() for c in rt.targets})
@@ -332,6 +366,8 @@ class GraphNavEnv(gym.Env):
             raise ValueError(f"task {task}: the goal set is not reachable from start state {task.start}")
         # Python containers for the hot path
         self._oracle, self._goal, self._geodesic, self._shortest_actions, self._goal_set_views = self._field.lists
+        if self.label_distance is not None:
+            self._oracle, self._shortest_actions = self._labels(rt, task)
         self._goal_visible = rt.goal_in_views(task.goal_object)
         self._images = rt.images
         self._target_view = task.target_view
