@@ -23,10 +23,9 @@ from pathlib import Path
 
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
-
-import sb3_infonav  # noqa: F401
 from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
 
+import sb3_infonav  # noqa: F401
 from sb3_infonav import InfoNavA2C
 from sb3_infonav.diagnostics import collect_labelled_samples, fit_labelled_samples
 

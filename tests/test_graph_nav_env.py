@@ -396,7 +396,8 @@ def test_label_distance_leads_the_labels_to_the_target_views_place_and_keeps_the
         inner = env._runtimes["testhouse"].oracle.field(task.goal_object, task.target_view, 0.0)
         edge = np.flatnonzero(field.goal & ~inner.goal)
         if len(edge):
-            env.reset(options={"task": NavTask("testhouse", int(edge[0]), task.goal_object, task.goal_class, task.target_view)})
+            inside = NavTask("testhouse", int(edge[0]), task.goal_object, task.goal_class, task.target_view)
+            env.reset(options={"task": inside})
             assert env.oracle_action() != STOP
             for _ in range(4):  # a full turn: back in the same state, past Eq. 1's first step
                 env.step(ROTATE_CW)
