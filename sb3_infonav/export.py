@@ -100,7 +100,8 @@ def _from_json(value: Any) -> Any:
 
 
 def export_policy(model: Any, out: str | os.PathLike[str]) -> Path:
-    """Write ``model.policy`` (or a policy) as ``policy.pt`` and ``config.json`` in the directory ``out``.
+    """Write ``model.policy`` (``model.ema_policy`` when it averages its parameters, or a policy) as ``policy.pt``
+    and ``config.json`` in the directory ``out``.
 
     The directory is written under a temporary name and renamed when complete; an existing one is replaced.
 
@@ -112,7 +113,8 @@ def export_policy(model: Any, out: str | os.PathLike[str]) -> Path:
     from sb3_infonav import __version__
     from sb3_infonav.scenes.scene_graph import replace_directory
 
-    policy = getattr(model, "policy", model)
+    # a model that averages its parameters (ema_decay) acts with the average, and so does its export
+    policy = getattr(model, "ema_policy", None) or getattr(model, "policy", model)
     name = type(policy).__name__
     if EXPORTABLE.get(name) is not type(policy):
         raise ValueError(f"cannot export a {type(policy).__module__}.{name} policy; export handles {sorted(EXPORTABLE)}")

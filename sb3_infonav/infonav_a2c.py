@@ -24,6 +24,7 @@ the same objective as ``"mean"`` with beta * state_dim and gamma * latent_dim.
 from __future__ import annotations
 
 import contextlib
+import copy
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -149,6 +150,10 @@ class InfoNavA2C(A2C):
         while the parameters, the optimizer and acting stay in float32. A replay step of the default SynthHouse
         model is about 1.6x faster on a CPU with AMX or AVX-512 BF16 (``benchmarks/bench_replay_step.py``), slower
         on one without; its effect on learning is not measured yet. None (default): float32 throughout
+    :param ema_decay: keep an exponential moving average of the policy's parameters, updated after every optimizer
+        step (w_avg <- decay w_avg + (1 - decay) w), and act with it in :meth:`predict`, validation, evaluation and
+        export; the rollouts keep acting with the trained parameters. Against the noise of the last updates; saved
+        with the model as ``ema_policy``. None (default): no average
     :param max_grad_norm: gradient clipping
     :param rms_prop_eps: RMSprop epsilon
     :param use_rms_prop: RMSprop (alpha 0.99), as the paper; False uses Adam
@@ -191,6 +196,7 @@ class InfoNavA2C(A2C):
         replay_steps: int = 0,
         replay_batch_size: int = 256,
         autocast: str | None = None,
+        ema_decay: float | None = None,
         max_grad_norm: float = 0.5,
         rms_prop_eps: float = 1e-5,
         use_rms_prop: bool = True,
@@ -223,6 +229,10 @@ class InfoNavA2C(A2C):
         if autocast not in (None, "bfloat16"):
             raise ValueError(f"autocast must be None (float32) or 'bfloat16', got {autocast!r}")
         self.autocast = autocast
+        if ema_decay is not None and not (isinstance(ema_decay, (int, float)) and 0.0 < ema_decay < 1.0):
+            raise ValueError(f"ema_decay must be None or a number in (0, 1), got {ema_decay!r}")
+        self.ema_decay = None if ema_decay is None else float(ema_decay)
+        self.ema_policy: InfoNavPolicy | TDA3CPolicy | None = None
         # saved with the model, so that a later version can tell a file it cannot read (validation.check_model_file)
         self.sb3_infonav_version, self.sb3_infonav_format = _package_version(), SAVE_FORMAT
         #: where the model is saved when a loss term turns NaN or inf (None: the logger's folder, else the working one)
@@ -256,6 +266,8 @@ class InfoNavA2C(A2C):
                 )
                 load_into(self.policy.features_extractor.f, pretrained, f"encoder_weights={encoder_weights}")
                 self.policy.features_extractor.clear_cache()
+                if self.ema_policy is not None:  # the average starts from the pretrained f too
+                    self.ema_policy.load_state_dict(self.policy.state_dict())
 
     @classmethod
     def load(  # type: ignore[override]
@@ -310,7 +322,40 @@ class InfoNavA2C(A2C):
     def _excluded_save_params(self) -> list[str]:
         # the replay is saved on its own (save_replay_buffer); a loaded model without it starts with an empty replay,
         # and replays once it holds replay_batch_size transitions again
-        return [*super()._excluded_save_params(), "nonfinite_checkpoint_dir", "replay"]
+        return [*super()._excluded_save_params(), "nonfinite_checkpoint_dir", "replay", "ema_policy", "_ema_pairs"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, tensors = super()._get_torch_save_params()
+        return ([*state_dicts, "ema_policy"] if self.ema_policy is not None else state_dicts), tensors
+
+    def predict(
+        self,
+        observation: Any,
+        state: tuple[Any, ...] | None = None,
+        episode_start: Any = None,
+        deterministic: bool = False,
+    ) -> tuple[Any, tuple[Any, ...] | None]:
+        """:meth:`BaseAlgorithm.predict`, with the averaged parameters when ``ema_decay`` is set."""
+        policy = self.policy if self.ema_policy is None else self.ema_policy
+        return policy.predict(observation, state, episode_start, deterministic)
+
+    def _setup_ema(self) -> None:
+        """The averaged policy: a copy of the policy, without optimizer or gradients, sharing a frozen f's cache."""
+        ema = copy.deepcopy(self.policy)
+        del ema.optimizer
+        ema.requires_grad_(False)
+        ema.set_training_mode(False)
+        extractor = self.policy.features_extractor
+        if getattr(extractor, "frozen", False):  # the same f in both: encode each image once
+            ema.features_extractor._state_cache = extractor._state_cache
+        self.ema_policy = ema
+        online = dict(self.policy.named_parameters())
+        self._ema_pairs = [(p, online[n]) for n, p in ema.named_parameters() if online[n].requires_grad]
+
+    def _update_ema(self) -> None:
+        averaged, trained = zip(*self._ema_pairs)
+        with th.no_grad():
+            th._foreach_lerp_(list(averaged), list(trained), 1.0 - self.ema_decay)
 
     @property
     def needs_oracle_labels(self) -> bool:
@@ -345,6 +390,8 @@ class InfoNavA2C(A2C):
                 )
             state_dim = extractor.state_dim if self.recon_coef else None
             self.replay = LabelledReplay(self.replay_size, extractor.features_dim, state_dim, self.device)
+        if self.ema_decay is not None:
+            self._setup_ema()
 
     def collect_rollouts(
         self,
@@ -567,6 +614,8 @@ class InfoNavA2C(A2C):
             self.policy.optimizer.zero_grad()
             self._stop_nonfinite("gradient", grad_norm.item())
         self.policy.optimizer.step()
+        if self.ema_policy is not None:
+            self._update_ema()
         return loss
 
     def _stop_nonfinite(self, term: str, value: float) -> None:

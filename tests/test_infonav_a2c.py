@@ -248,3 +248,51 @@ def test_the_goal_set_term_reads_the_envs_goal_set_bits_and_trains_its_head(poli
     # without the head the term is 0
     plain = make_model()
     assert plain.loss_terms(next(collect(plain).get(batch_size=None))).goal_set_loss.item() == 0.0
+
+
+def test_ema_decay_averages_every_step_acts_with_the_average_and_survives_save_and_export(tmp_path):
+    from sb3_infonav.export import export_policy, load_policy
+
+    model = make_model(ema_decay=0.9)
+    assert model.ema_policy is not None and not any(p.requires_grad for p in model.ema_policy.parameters())
+    start = {n: p.detach().clone() for n, p in model.policy.named_parameters()}
+    # the average is w_avg <- 0.9 w_avg + 0.1 w after every optimizer step: check it against the trained weights
+    expected = dict(start)
+    original_step = model.policy.optimizer.step
+
+    def step_and_track(*args, **kwargs):
+        out = original_step(*args, **kwargs)
+        for n, p in model.policy.named_parameters():
+            if p.requires_grad:
+                expected[n] = 0.9 * expected[n] + 0.1 * p.detach()
+        return out
+
+    model.policy.optimizer.step = step_and_track
+    model.learn(3 * model.n_steps * model.n_envs)
+    averaged = dict(model.ema_policy.named_parameters())
+    moved = 0
+    for n, p in model.policy.named_parameters():
+        th.testing.assert_close(averaged[n], expected[n], rtol=1e-5, atol=1e-6)
+        moved += not th.equal(averaged[n], p.detach())
+    assert moved  # the average lags the trained weights
+
+    obs = model.env.reset()
+    with th.no_grad():
+        dist = model.ema_policy.get_distribution(model.ema_policy.obs_to_tensor(obs)[0])
+    th.testing.assert_close(th.as_tensor(model.predict(obs, deterministic=True)[0]), dist.distribution.probs.argmax(dim=1))
+
+    model.save(tmp_path / "m.zip")
+    loaded = InfoNavA2C.load(tmp_path / "m.zip")
+    for n, p in loaded.ema_policy.named_parameters():
+        th.testing.assert_close(p, averaged[n])
+    for n, p in loaded.policy.named_parameters():
+        th.testing.assert_close(p, dict(model.policy.named_parameters())[n])
+    exported = load_policy(export_policy(model, tmp_path / "export"))
+    for n, p in exported.named_parameters():
+        th.testing.assert_close(p, averaged[n])
+
+
+@pytest.mark.parametrize("bad", [0.0, 1.0, -0.5, "0.99"])
+def test_ema_decay_outside_0_1_is_refused(bad):
+    with pytest.raises(ValueError, match="ema_decay"):
+        make_model(ema_decay=bad)

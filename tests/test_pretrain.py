@@ -214,3 +214,26 @@ def test_frozen_f_reads_uint8_images_and_gives_the_states_of_sb3_preprocessing()
         # SB3's own path: every image converted to floats in [0, 1] first
         reference = BaseModel.extract_features(policy, obs, policy.features_extractor)
     assert th.equal(fast, reference)
+
+
+def test_the_parameter_average_starts_from_the_pretrained_f_and_shares_its_cache(pretrained):
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=2, seed=0, env_kwargs=dict(resolution=32))
+    model = InfoNavA2C(
+        "MultiInputPolicy",
+        env,
+        encoder_weights=pretrained,
+        policy_kwargs=dict(SMALL, freeze_encoder=True),
+        ema_decay=0.99,
+        seed=0,
+        device="cpu",
+    )
+    weights = load_encoder(pretrained).state_dict
+    for k, v in model.ema_policy.features_extractor.f.state_dict().items():
+        th.testing.assert_close(v, weights[k], rtol=0, atol=0)
+    model.learn(40)
+    assert model.ema_policy.features_extractor._state_cache is model.policy.features_extractor._state_cache
+    obs = env.reset()
+    model.policy.predict(obs)
+    cached = len(model.policy.features_extractor._state_cache)
+    model.predict(obs)  # the average acts from the states the trained policy cached: nothing new to encode
+    assert len(model.policy.features_extractor._state_cache) == cached
