@@ -106,7 +106,7 @@ def test_fixed_synthhouse_samples_are_fitted_in_500_updates(config, synthhouse_e
     assert len(samples.actions) == 300
     labels = samples.oracle_actions
     majority = float((labels == labels.mode().values).float().mean())
-    curve = fit_labelled_samples(model, samples, updates=500, eval_every=50, stop_at=0.9)
+    curve = fit_labelled_samples(model, samples, updates=500, eval_every=25, stop_at=0.9)  # checked often: stops sooner
     assert curve[0] < 0.7 and majority < 0.7  # not already fitted, nor fittable by one constant action
     assert max(curve.values()) >= 0.9, curve
     assert np.isfinite(list(curve.values())).all()
