@@ -350,12 +350,13 @@ class InfoNavA2C(A2C):
             ema.features_extractor._state_cache = extractor._state_cache
         self.ema_policy = ema
         online = dict(self.policy.named_parameters())
-        self._ema_pairs = [(p, online[n]) for n, p in ema.named_parameters() if online[n].requires_grad]
+        pairs = [(p, online[n]) for n, p in ema.named_parameters() if online[n].requires_grad]
+        self._ema_pairs = ([p for p, _ in pairs], [q for _, q in pairs])  # (averaged, trained), made once
 
     def _update_ema(self) -> None:
-        averaged, trained = zip(*self._ema_pairs)
+        averaged, trained = self._ema_pairs
         with th.no_grad():
-            th._foreach_lerp_(list(averaged), list(trained), 1.0 - self.ema_decay)
+            th._foreach_lerp_(averaged, trained, 1.0 - self.ema_decay)
 
     @property
     def needs_oracle_labels(self) -> bool:

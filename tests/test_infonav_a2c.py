@@ -255,9 +255,8 @@ def test_ema_decay_averages_every_step_acts_with_the_average_and_survives_save_a
 
     model = make_model(ema_decay=0.9)
     assert model.ema_policy is not None and not any(p.requires_grad for p in model.ema_policy.parameters())
-    start = {n: p.detach().clone() for n, p in model.policy.named_parameters()}
     # the average is w_avg <- 0.9 w_avg + 0.1 w after every optimizer step: check it against the trained weights
-    expected = dict(start)
+    expected = {n: p.detach().clone() for n, p in model.policy.named_parameters()}
     original_step = model.policy.optimizer.step
 
     def step_and_track(*args, **kwargs):

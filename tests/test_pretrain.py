@@ -121,6 +121,14 @@ def test_pretraining_learns_and_round_trips_without_pickles(pretrained):
         load_encoder(pretrained.with_name("missing.pt"))
 
 
+def frozen_pretrained_model(env, pretrained, **kwargs) -> InfoNavA2C:
+    """The small policy with f frozen at the pretrained weights."""
+    policy_kwargs = dict(SMALL, freeze_encoder=True)
+    return InfoNavA2C(
+        "MultiInputPolicy", env, encoder_weights=pretrained, policy_kwargs=policy_kwargs, seed=0, device="cpu", **kwargs
+    )
+
+
 def test_frozen_pretrained_f_is_loaded_never_trained_and_encodes_each_image_once(pretrained, tmp_path, monkeypatch):
     import shutil
 
@@ -128,14 +136,7 @@ def test_frozen_pretrained_f_is_loaded_never_trained_and_encodes_each_image_once
         shutil.copy(pretrained.with_name(name), tmp_path / name)
     pretrained = tmp_path / "encoder.pt"
     env = make_vec_env("InfoNav/TestHouse-v0", n_envs=4, seed=0, env_kwargs=dict(resolution=32))
-    model = InfoNavA2C(
-        "MultiInputPolicy",
-        env,
-        encoder_weights=pretrained,
-        policy_kwargs=dict(SMALL, freeze_encoder=True),
-        seed=0,
-        device="cpu",
-    )
+    model = frozen_pretrained_model(env, pretrained)
     extractor = model.policy.features_extractor
     weights = load_encoder(pretrained).state_dict
     for k, v in extractor.f.state_dict().items():
@@ -218,15 +219,7 @@ def test_frozen_f_reads_uint8_images_and_gives_the_states_of_sb3_preprocessing()
 
 def test_the_parameter_average_starts_from_the_pretrained_f_and_shares_its_cache(pretrained):
     env = make_vec_env("InfoNav/TestHouse-v0", n_envs=2, seed=0, env_kwargs=dict(resolution=32))
-    model = InfoNavA2C(
-        "MultiInputPolicy",
-        env,
-        encoder_weights=pretrained,
-        policy_kwargs=dict(SMALL, freeze_encoder=True),
-        ema_decay=0.99,
-        seed=0,
-        device="cpu",
-    )
+    model = frozen_pretrained_model(env, pretrained, ema_decay=0.99)
     weights = load_encoder(pretrained).state_dict
     for k, v in model.ema_policy.features_extractor.f.state_dict().items():
         th.testing.assert_close(v, weights[k], rtol=0, atol=0)
