@@ -62,6 +62,7 @@ def make_synthhouse_env(
     targets: str = "known",
     tasks: Any = "default",
     data_dir: str | os.PathLike[str] | None = None,
+    train_houses: int | None = None,
     **kwargs: Any,
 ) -> GraphNavEnv:
     """The embedded default dataset, SynthHouse, generated into the cache on first use.
@@ -71,14 +72,29 @@ def make_synthhouse_env(
     :param tasks: ``"default"`` replays the committed evaluation list of a val/test split and samples
         on train; None always samples; a path or a sequence replays that list
     :param data_dir: a generated SynthHouse directory (``sb3-infonav synth generate --out``); the cache when None
+    :param train_houses: training houses a category: fewer than the dataset's 8 keeps the first ones, more adds
+        houses generated past house 12 by the same seed rule (the paper's AI2-THOR split has 20). Only the
+        train split changes: val and test keep their houses and task lists, so one ``env_kwargs`` serves all three
     """
     # imported here: the generator is not needed to import the package
-    from sb3_infonav.scenes.synthhouse.dataset import EVAL_SPLITS, TARGETS, definition, load_dataset, load_default_tasks
+    from sb3_infonav.scenes.synthhouse.dataset import (
+        EVAL_SPLITS,
+        TARGETS,
+        definition,
+        load_dataset,
+        load_default_tasks,
+        check_train_houses,
+        select_train_houses,
+    )
 
     if isinstance(tasks, str) and tasks == "default":
         tasks = load_default_tasks(split, targets, data_dir) if split in EVAL_SPLITS and targets in TARGETS else None
     kwargs.setdefault("goal_classes", definition()["goal_classes"])
     scenes = load_dataset(data_dir, split=split, modality=kwargs.get("modality", "rgb"))
+    if train_houses is not None:
+        check_train_houses(train_houses)
+        if split == "train":
+            scenes = select_train_houses(scenes, train_houses, modality=kwargs.get("modality", "rgb"))
     return GraphNavEnv(scenes, split=split, targets=targets, tasks=tasks, **kwargs)
 
 

@@ -98,6 +98,74 @@ def house_specs(defn: dict[str, Any] | None = None) -> list[HouseSpec]:
     return specs
 
 
+def extra_train_specs(train_houses: int, defn: dict[str, Any] | None = None) -> list[HouseSpec]:
+    """The training houses past the definition's, for ``train_houses`` houses a category in all.
+
+    They are numbered on from the definition's last house of each category and seeded by the same rule,
+    so the val and test houses (and their committed task lists) stay as they are. The paper's AI2-THOR
+    split trains on 20 scenes a category; ``envs/synthhouse.json`` has 8.
+
+    :param train_houses: training houses a category wanted, at least the definition's
+    :raises ValueError: when the houses would run into the next category's numbers
+    """
+    defn = defn or definition()
+    lo, hi = defn["splits"]["train"]
+    have, last = hi - lo + 1, int(defn["houses_per_category"])
+    extra = int(train_houses) - have
+    if extra <= 0:
+        return []
+    offsets = {c: int(o) for c, o in defn["categories"].items()}
+    # a category's house numbers end where the next category's begin
+    limit = {c: min((p - o for p in offsets.values() if p > o), default=10**6) - 1 for c, o in offsets.items()}
+    specs = []
+    for category, offset in offsets.items():
+        if last + extra > limit[category]:
+            most = min(limit.values()) - last + have
+            raise ValueError(
+                f"train_houses={train_houses}: {category}'s houses would run into the next category's numbers "
+                f"(categories {defn['categories']}); at most {most} training houses a category"
+            )
+        for i in range(last + 1, last + extra + 1):
+            number = offset + i
+            specs.append(HouseSpec(f"SynthHouse{number}", category, "train", int(defn["seed"]) * 10000 + number))
+    return specs
+
+
+def extra_train_dir(specs: Sequence[HouseSpec], config: SynthHouseConfig | None = None) -> Path:
+    """``data_root()/synthhouse/extra-<digest of the houses and settings>``: where extra training houses are cached."""
+    config = config or SynthHouseConfig()
+    payload = json.dumps({"houses": [asdict(s) for s in specs], "config": asdict(config)}, sort_keys=True)
+    digest = hashlib.sha1(payload.encode()).hexdigest()[:8]
+    return data_root() / DATASET / f"extra-v{GENERATOR_VERSION}-{len(specs)}-{digest}"
+
+
+def check_train_houses(train_houses: Any) -> int:
+    """``train_houses`` as an int, or a ValueError naming it."""
+    if isinstance(train_houses, bool) or not isinstance(train_houses, (int, np.integer)) or train_houses < 1:
+        raise ValueError(f"train_houses must be a positive int (training houses a category), got {train_houses!r}")
+    return int(train_houses)
+
+
+def select_train_houses(scenes: Sequence[SceneGraph], train_houses: int, modality: str = "rgb") -> list[SceneGraph]:
+    """The training scenes for ``train_houses`` houses a category: the first of each category when that is
+    fewer than the dataset's, else all of them and the extra houses of :func:`extra_train_specs`, generated
+    into :func:`extra_train_dir` on first use.
+    """
+    train_houses = check_train_houses(train_houses)
+    specs = extra_train_specs(train_houses)
+    if not specs:
+        kept: dict[str, int] = {}
+        chosen = []
+        for scene in scenes:  # in house order within each category
+            if kept.get(scene.category, 0) < train_houses:
+                kept[scene.category] = kept.get(scene.category, 0) + 1
+                chosen.append(scene)
+        return chosen
+    config = config_for(modality)
+    root = generate_dataset(extra_train_dir(specs, config), specs=specs, config=config)
+    return list(scenes) + load_dataset(root, modality=modality, generate=False)
+
+
 #: The modalities of the dataset that ``modality="depth"`` or ``"semantic"`` asks for.
 ALL_MODALITIES = ("rgb", "depth", "semantic")
 

@@ -1,0 +1,80 @@
+"""``train_houses``: more (or fewer) SynthHouse training houses, with the val and test houses unchanged."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import sb3_infonav  # noqa: F401  (env ids)
+from sb3_infonav._data import env_definition
+from sb3_infonav.scenes.synthhouse.dataset import (
+    DEFINITION_ENV,
+    check_train_houses,
+    extra_train_specs,
+    house_specs,
+    read_manifest,
+)
+
+# four houses of one category: two train, one val, one test
+TINY = {
+    "seed": 11,
+    "categories": {"kitchen": 0},
+    "houses_per_category": 4,
+    "splits": {"train": [1, 2], "val": [3, 3], "test": [4, 4]},
+    "goal_classes": {"kitchen": {"known": ["Fridge", "Microwave", "Toaster", "Sink"], "novel": ["Cabinet"]}},
+}
+
+
+def test_extra_houses_of_the_default_definition_leave_val_and_test_alone():
+    defn = env_definition("synthhouse")
+    specs = extra_train_specs(20, defn)
+    assert len(specs) == 4 * 12 and {s.split for s in specs} == {"train"}
+    names = {s.name for s in specs}
+    assert not names & {s.name for s in house_specs(defn)}
+    assert {"SynthHouse13", "SynthHouse24", "SynthHouse213", "SynthHouse424"} <= names
+    assert all(s.seed == defn["seed"] * 10000 + int(s.name.removeprefix("SynthHouse")) for s in specs)
+    assert extra_train_specs(8, defn) == [] and extra_train_specs(3, defn) == []
+    # living rooms are numbered 201-299: 12 in the definition, so 87 more at most, 95 training houses
+    assert len(extra_train_specs(95, defn)) == 4 * 87
+    with pytest.raises(ValueError, match="train_houses=96: living_room.*at most 95"):
+        extra_train_specs(96, defn)
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True, "20", None])
+def test_bad_train_houses_are_refused(bad):
+    with pytest.raises(ValueError, match="train_houses must be a positive int"):
+        check_train_houses(bad)
+
+
+def test_env_with_more_and_fewer_training_houses(tmp_path, monkeypatch):
+    (tmp_path / "tiny.json").write_text(json.dumps(TINY))
+    monkeypatch.setenv(DEFINITION_ENV, str(tmp_path / "tiny.json"))
+    monkeypatch.setenv("SB3_INFONAV_DATA", str(tmp_path / "data"))
+
+    def scenes(**kwargs):
+        return gym.make("InfoNav/SynthHouse-v0", tasks=None, **kwargs).unwrapped._runtimes
+
+    assert sorted(scenes()) == ["SynthHouse1", "SynthHouse2"]
+    assert sorted(scenes(train_houses=1)) == ["SynthHouse1"]
+    more = scenes(train_houses=3)
+    assert sorted(more) == ["SynthHouse1", "SynthHouse2", "SynthHouse5"]
+    added = more["SynthHouse5"].scene
+    assert added.split == "train" and added.category == "kitchen"
+    assert not np.array_equal(more["SynthHouse5"].images[:1], more["SynthHouse1"].images[:1])
+    # val and test keep their houses; the option is only checked there
+    assert sorted(scenes(split="val", train_houses=3)) == ["SynthHouse3"]
+    with pytest.raises(ValueError, match="train_houses"):
+        scenes(split="val", train_houses=0)
+    # the added house is generated once, into its own directory, and reused
+    extra = [p for p in (tmp_path / "data" / "synthhouse").iterdir() if p.name.startswith("extra-")]
+    assert len(extra) == 1
+    manifest = read_manifest(extra[0])
+    assert [h["name"] for h in manifest["houses"]] == ["SynthHouse5"]
+    stamp = (extra[0] / "manifest.json").stat().st_mtime_ns
+    env = gym.make("InfoNav/SynthHouse-v0", tasks=None, train_houses=3)
+    obs, info = env.reset(seed=0)
+    assert (extra[0] / "manifest.json").stat().st_mtime_ns == stamp
+    assert info["task"]["scene"] in {"SynthHouse1", "SynthHouse2", "SynthHouse5"}
