@@ -80,10 +80,10 @@ def make_synthhouse_env(
     from sb3_infonav.scenes.synthhouse.dataset import (
         EVAL_SPLITS,
         TARGETS,
+        check_train_houses,
         definition,
         load_dataset,
         load_default_tasks,
-        check_train_houses,
         select_train_houses,
     )
 
