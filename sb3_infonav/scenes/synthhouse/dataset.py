@@ -133,10 +133,7 @@ def extra_train_specs(train_houses: int, defn: dict[str, Any] | None = None) -> 
 
 def extra_train_dir(specs: Sequence[HouseSpec], config: SynthHouseConfig | None = None) -> Path:
     """``data_root()/synthhouse/extra-<digest of the houses and settings>``: where extra training houses are cached."""
-    config = config or SynthHouseConfig()
-    payload = json.dumps({"houses": [asdict(s) for s in specs], "config": asdict(config)}, sort_keys=True)
-    digest = hashlib.sha1(payload.encode()).hexdigest()[:8]
-    return data_root() / DATASET / f"extra-v{GENERATOR_VERSION}-{len(specs)}-{digest}"
+    return data_root() / DATASET / f"extra-v{GENERATOR_VERSION}-{len(specs)}-{_digest(specs, config or SynthHouseConfig())}"
 
 
 def check_train_houses(train_houses: Any) -> int:
@@ -154,13 +151,8 @@ def select_train_houses(scenes: Sequence[SceneGraph], train_houses: int, modalit
     train_houses = check_train_houses(train_houses)
     specs = extra_train_specs(train_houses)
     if not specs:
-        kept: dict[str, int] = {}
-        chosen = []
-        for scene in scenes:  # in house order within each category
-            if kept.get(scene.category, 0) < train_houses:
-                kept[scene.category] = kept.get(scene.category, 0) + 1
-                chosen.append(scene)
-        return chosen
+        categories = [s.category for s in scenes]  # in house order within each category
+        return [s for i, s in enumerate(scenes) if categories[:i].count(s.category) < train_houses]
     config = config_for(modality)
     root = generate_dataset(extra_train_dir(specs, config), specs=specs, config=config)
     return list(scenes) + load_dataset(root, modality=modality, generate=False)
@@ -176,11 +168,16 @@ def dataset_version(defn: dict[str, Any] | None = None, config: SynthHouseConfig
     The stored modalities are left out: they change the images kept, not the states, so a task list
     serves every modality.
     """
-    specs = [asdict(s) for s in house_specs(defn)]
-    settings = asdict(config or SynthHouseConfig())
-    settings.pop("modalities")
-    payload = json.dumps({"houses": specs, "config": settings}, sort_keys=True)
-    return f"v{GENERATOR_VERSION}-{hashlib.sha1(payload.encode()).hexdigest()[:8]}"
+    return f"v{GENERATOR_VERSION}-{_digest(house_specs(defn), config or SynthHouseConfig(), modalities=False)}"
+
+
+def _digest(specs: Sequence[HouseSpec], config: SynthHouseConfig, modalities: bool = True) -> str:
+    """8 hex digits naming the houses and the generator settings (with or without the stored modalities)."""
+    settings = asdict(config)
+    if not modalities:
+        settings.pop("modalities")
+    payload = json.dumps({"houses": [asdict(s) for s in specs], "config": settings}, sort_keys=True)
+    return hashlib.sha1(payload.encode()).hexdigest()[:8]
 
 
 def config_for(modality: str) -> SynthHouseConfig:
