@@ -436,3 +436,25 @@ def test_subproc_workers_find_the_env_ids_when_the_main_module_does_not_import_t
         [sys.executable, "-c", SUBPROC_BY_ID.format(env_id=env_id)], capture_output=True, text=True, timeout=300
     )
     assert proc.returncode == 0 and "stepped" in proc.stdout, proc.stderr[-2000:]
+
+
+ENVS_ALONE = """\
+import sys
+import gymnasium as gym
+import sb3_infonav
+env = gym.make("InfoNav/TestHouse-v0", resolution=16)
+env.reset(seed=0)
+env.step(0)
+print("loaded", sorted(m for m in ("torch", "stable_baselines3") if m in sys.modules))
+print("lazy", sb3_infonav.InfoNavA2C.__name__, "torch" in sys.modules)
+"""
+
+
+def test_the_envs_alone_import_neither_torch_nor_sb3():
+    # SubprocVecEnv workers and gym.make scripts start without the learning side; it loads on first use
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", ENVS_ALONE], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "loaded []" in proc.stdout and "lazy InfoNavA2C True" in proc.stdout, proc.stdout
