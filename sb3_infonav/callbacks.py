@@ -73,7 +73,9 @@ class NavEvalCallback(BaseCallback):
 
     :param env_id: env id of the validation env
     :param env_kwargs: its kwargs (e.g. ``split="val"``)
-    :param n_episodes: validation tasks
+    :param n_episodes: validation tasks; None takes the validation env's whole task list (SynthHouse's 250
+        known-target tasks), or 100 tasks from its sampler when it has none. Model selection is only as good as
+        this estimate: 50 tasks have a standard error of about 7 SR points at 40%
     :param eval_freq: evaluate every this many calls (env steps / n_envs)
     :param run_dir: where ``best_model.zip`` and ``evaluations.json`` go
     :param deterministic: act with the most likely action (and z at the posterior mean); False samples both,
@@ -81,25 +83,31 @@ class NavEvalCallback(BaseCallback):
     :param seed: seed of the task list and of the evaluation
     :param train_env_kwargs: when given, also evaluate on a fixed task list of the training houses with these env
         kwargs (``eval/train_success_rate``), for the train/validation gap of the learning curves
+    :param train_episodes: tasks of that list (None: as many as ``n_episodes``, 100 when that is None)
     """
 
     def __init__(
         self,
         env_id: str,
         env_kwargs: Mapping[str, Any] | None,
-        n_episodes: int = 100,
+        n_episodes: int | None = 100,
         eval_freq: int = 10_000,
         run_dir: str | Path = ".",
         deterministic: bool = False,
         seed: int = 0,
         verbose: int = 1,
         train_env_kwargs: Mapping[str, Any] | None = None,
+        train_episodes: int | None = None,
     ) -> None:
         super().__init__(verbose)
+        for name, n in (("n_episodes", n_episodes), ("train_episodes", train_episodes)):
+            if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n <= 0):
+                raise ValueError(f"NavEvalCallback {name} must be a positive number of tasks or None, got {n!r}")
         self.env_id, self.env_kwargs = env_id, dict(env_kwargs or {})
         self.train_env_kwargs = None if train_env_kwargs is None else dict(train_env_kwargs)
         self._train_tasks: list[Any] | None = None
         self.n_episodes, self.eval_freq, self.deterministic, self.seed = n_episodes, eval_freq, deterministic, seed
+        self.train_episodes = train_episodes
         self.run_dir = Path(run_dir)
         self.best_success_rate = -1.0
         self.best_spl = -1.0
@@ -110,11 +118,12 @@ class NavEvalCallback(BaseCallback):
         from sb3_infonav.evaluation import make_env, sample_tasks
 
         env = make_env(self.env_id, self.env_kwargs)
-        self._tasks = sample_tasks(env, self.n_episodes, seed=self.seed)
+        n = self.n_episodes or (len(env.task_list) if env.task_list is not None else 100)
+        self._tasks = sample_tasks(env, n, seed=self.seed)
         env.close()
         if self.train_env_kwargs is not None:
             env = make_env(self.env_id, self.train_env_kwargs)
-            self._train_tasks = sample_tasks(env, self.n_episodes, seed=self.seed)
+            self._train_tasks = sample_tasks(env, self.train_episodes or self.n_episodes or 100, seed=self.seed)
             env.close()
         log = self.run_dir / "evaluations.json"
         if log.is_file():  # a resumed run keeps its history and its best score

@@ -99,6 +99,17 @@ def make_callbacks(spec: Any) -> list[Any]:
     return out
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: a count of at least 1, refused with the value and what is expected otherwise."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number of tasks, got {text!r}")
+    return n
+
+
 def resolve(args: argparse.Namespace) -> dict[str, Any]:
     """The resolved run configuration: YAML section plus command-line overrides."""
     path = resolve_config_path(args.config)
@@ -114,6 +125,7 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
         "vec_env": args.vec_env,
         "eval_freq": args.eval_freq,
         "eval_episodes": args.eval_episodes,
+        "eval_train_episodes": args.eval_train_episodes,
         "checkpoint_freq": args.checkpoint_freq,
         "hyperparams": section,
     }
@@ -252,6 +264,7 @@ def build_callbacks(run: dict[str, Any], out: Path) -> list[Any]:
                 run_dir=out,
                 seed=run["seed"],
                 train_env_kwargs=train_env_kwargs if run.get("eval_train", True) else None,
+                train_episodes=run.get("eval_train_episodes", run["eval_episodes"]),
             )
         )
     return callbacks
@@ -404,7 +417,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, help="run directory (default runs/<env>_<algo>_<time>)")
     p.add_argument("--resume", default=None, metavar="DIR", help="continue an interrupted run directory")
     p.add_argument("--eval-freq", type=int, default=25_000, help="env steps between validation evaluations (0: none)")
-    p.add_argument("--eval-episodes", type=int, default=50, help="validation episodes per evaluation")
+    p.add_argument(
+        "--eval-episodes",
+        type=positive_int,
+        default=None,
+        help="validation tasks per evaluation (default: the validation task list, 250 on SynthHouse; else 100)",
+    )
+    p.add_argument(
+        "--eval-train-episodes", type=positive_int, default=50, help="training-house tasks per evaluation (the curves' gap)"
+    )
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=train)

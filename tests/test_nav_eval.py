@@ -1,0 +1,57 @@
+"""NavEvalCallback's task lists: the validation list it selects best_model.zip on, and the training-house list."""
+
+import pytest
+
+import sb3_infonav  # noqa: F401  (registers the env ids)
+from sb3_infonav.callbacks import NavEvalCallback
+from sb3_infonav.cli import build_parser
+from sb3_infonav.envs import make_test_env
+from sb3_infonav.scenes.tasks import NavTask, save_tasks
+
+ENV = "InfoNav/TestHouse-v0"
+
+
+@pytest.fixture
+def task_file(tmp_path):
+    sampler = make_test_env(resolution=16)
+    tasks = [NavTask(**sampler.reset(seed=i)[1]["task"]) for i in range(7)]
+    return save_tasks(tasks, tmp_path / "val.json", dataset="test"), tasks
+
+
+def _started(callback, tmp_path):
+    callback.run_dir = tmp_path
+    callback._on_training_start()
+    return callback
+
+
+def test_by_default_validation_takes_the_whole_task_list(task_file, tmp_path):
+    path, tasks = task_file
+    train = dict(resolution=16)
+    cb = _started(
+        NavEvalCallback(ENV, dict(resolution=16, tasks=str(path)), n_episodes=None, train_env_kwargs=train), tmp_path
+    )
+    assert cb._tasks == tasks  # all 7, in the list's order
+    assert len(cb._train_tasks) == 100  # the sampler has no list: 100 tasks
+    cb = _started(
+        NavEvalCallback(ENV, dict(resolution=16, tasks=str(path)), n_episodes=3, train_env_kwargs=train, train_episodes=5),
+        tmp_path,
+    )
+    assert cb._tasks == tasks[:3] and len(cb._train_tasks) == 5
+    cb = _started(NavEvalCallback(ENV, dict(resolution=16), n_episodes=None), tmp_path)
+    assert len(cb._tasks) == 100  # no list: 100 from the sampler
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True, "50"])
+def test_a_bad_number_of_tasks_is_refused(bad):
+    with pytest.raises(ValueError, match="n_episodes must be a positive number of tasks or None"):
+        NavEvalCallback(ENV, None, n_episodes=bad)
+    with pytest.raises(ValueError, match="train_episodes"):
+        NavEvalCallback(ENV, None, train_episodes=bad)
+
+
+def test_the_command_line_validates_on_the_whole_list_and_50_training_house_tasks(capsys):
+    args = build_parser("train").parse_args(["train"])
+    assert args.eval_episodes is None and args.eval_train_episodes == 50
+    with pytest.raises(SystemExit):
+        build_parser("train").parse_args(["train", "--eval-episodes", "0"])
+    assert "expected a positive whole number of tasks, got '0'" in capsys.readouterr().err
