@@ -65,6 +65,10 @@ class SceneCurriculum(BaseCallback):
         return True
 
 
+#: validation tasks drawn from the env's sampler when it replays no task list and no count is given
+SAMPLED_TASKS = 100
+
+
 class NavEvalCallback(BaseCallback):
     """Evaluate on a fixed validation task list, log SR/SPL and keep the best model by SR.
 
@@ -118,12 +122,12 @@ class NavEvalCallback(BaseCallback):
         from sb3_infonav.evaluation import make_env, sample_tasks
 
         env = make_env(self.env_id, self.env_kwargs)
-        n = self.n_episodes or (len(env.task_list) if env.task_list is not None else 100)
+        n = self.n_episodes or (len(env.task_list) if env.task_list is not None else SAMPLED_TASKS)
         self._tasks = sample_tasks(env, n, seed=self.seed)
         env.close()
         if self.train_env_kwargs is not None:
             env = make_env(self.env_id, self.train_env_kwargs)
-            self._train_tasks = sample_tasks(env, self.train_episodes or self.n_episodes or 100, seed=self.seed)
+            self._train_tasks = sample_tasks(env, self.train_episodes or self.n_episodes or SAMPLED_TASKS, seed=self.seed)
             env.close()
         log = self.run_dir / "evaluations.json"
         if log.is_file():  # a resumed run keeps its history and its best score
