@@ -416,7 +416,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="run directory (default runs/<env>_<algo>_<time>)")
     p.add_argument("--resume", default=None, metavar="DIR", help="continue an interrupted run directory")
-    p.add_argument("--eval-freq", type=int, default=25_000, help="env steps between validation evaluations (0: none)")
+    p.add_argument(
+        "--eval-freq",
+        type=int,
+        default=50_000,
+        help="env steps between validation evaluations, one per checkpoint (0: none; default 50000)",
+    )
     p.add_argument(
         "--eval-episodes",
         type=positive_int,
