@@ -129,6 +129,16 @@ def test_synthhouse_table_i_rows_differ_from_ours_only_by_their_change():
         assert hp == expected, name
 
 
+
+def test_the_long_synthhouse_config_is_the_default_on_20_training_houses_a_category():
+    # its results compare house counts: any other difference would confound them
+    def section(name):
+        return yaml.safe_load(resolve_config_path(name).read_text())["InfoNav/SynthHouse-v0"]
+
+    long, ours = section("infonav_a2c_long.yml"), section("infonav_a2c.yml")
+    assert long.pop("env_kwargs") == {"train_houses": 20}
+    assert "env_kwargs" not in ours and long == ours
+
 def test_zoo_optimize_samples_the_regularizer_weights(tmp_path, capsys):
     pytest.importorskip("rl_zoo3")
     pytest.importorskip("optuna")
