@@ -185,7 +185,11 @@ class NavEvalCallback(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
-        # the final model, unless an evaluation saw it already (within the last rollout)
+        # the final model, unless an evaluation saw it already (within the last rollout) or training stopped short
+        # of its budget (a signal, a callback): a stop then adds no candidate at an odd step to the model selection,
+        # and a batch scheduler's SIGTERM is not kept waiting for a whole validation
+        if self.num_timesteps < getattr(self.model, "_total_timesteps", 0):
+            return
         rollout = getattr(self.model, "n_steps", 1) * self.training_env.num_envs
         if not self.history or self.num_timesteps - self.history[-1]["timesteps"] >= rollout:
             self.evaluate_now()

@@ -1,6 +1,9 @@
 """NavEvalCallback's task lists: the validation list it selects best_model.zip on, and the training-house list."""
 
 import pytest
+from stable_baselines3 import A2C
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_infonav  # noqa: F401  (registers the env ids)
 from sb3_infonav.callbacks import NavEvalCallback
@@ -55,3 +58,25 @@ def test_the_command_line_validates_on_the_whole_list_and_50_training_house_task
     with pytest.raises(SystemExit):
         build_parser("train").parse_args(["train", "--eval-episodes", "0"])
     assert "expected a positive whole number of tasks, got '0'" in capsys.readouterr().err
+
+
+class StopAt(BaseCallback):
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def _on_step(self) -> bool:
+        return self.num_timesteps < self.at
+
+
+@pytest.mark.parametrize("stop_at", [None, 10])
+def test_the_final_model_is_validated_only_when_training_reached_its_budget(tmp_path, stop_at):
+    # a stop (SIGTERM, Ctrl-C, a callback) must not add a candidate at an odd step, nor keep the stop waiting
+    env = DummyVecEnv([lambda: make_test_env(resolution=36)] * 2)  # NatureCNN's smallest input
+    model = A2C("MultiInputPolicy", env, n_steps=5, seed=0)
+    cb = NavEvalCallback(ENV, dict(resolution=36), n_episodes=2, eval_freq=1000, run_dir=tmp_path, verbose=0)
+    model.learn(30, callback=[cb] + ([StopAt(stop_at)] if stop_at else []))
+    if stop_at is None:
+        assert [h["timesteps"] for h in cb.history] == [30] and (tmp_path / "best_model.zip").is_file()
+    else:
+        assert model.num_timesteps < 30 and cb.history == [] and not (tmp_path / "best_model.zip").exists()
