@@ -1,4 +1,4 @@
-"""Training callbacks: the paper's scene curriculum and validation with best-model selection.
+"""Training callbacks: the paper's scene curriculum, validation with best-model selection, checkpoints on the step grid.
 
 Configured in a zoo YAML file like any rl-zoo callback::
 
@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
 
 class SceneCurriculum(BaseCallback):
@@ -63,6 +63,20 @@ class SceneCurriculum(BaseCallback):
         if stage != self.stage:
             self._set_stage(stage)
         return True
+
+
+def count_calls_from_the_step_count(callback: BaseCallback) -> None:
+    """Count ``n_calls`` from the model's env steps: a callback that acts every N calls then acts at the steps of
+    an uninterrupted run after ``--resume`` too (SB3 counts from 0 at each ``learn()``), so a resumed run's
+    validations and checkpoints stay on the same 50k-step grid as every other run's."""
+    callback.n_calls = callback.model.num_timesteps // callback.training_env.num_envs
+
+
+class StepGridCheckpoint(CheckpointCallback):
+    """SB3's CheckpointCallback, saving at the same env steps in a resumed run as in an uninterrupted one."""
+
+    def _on_training_start(self) -> None:
+        count_calls_from_the_step_count(self)
 
 
 #: validation tasks drawn from the env's sampler when it replays no task list and no count is given
@@ -121,6 +135,7 @@ class NavEvalCallback(BaseCallback):
     def _on_training_start(self) -> None:
         from sb3_infonav.evaluation import make_env, sample_tasks
 
+        count_calls_from_the_step_count(self)
         env = make_env(self.env_id, self.env_kwargs)
         n = self.n_episodes or (len(env.task_list) if env.task_list is not None else SAMPLED_TASKS)
         self._tasks = sample_tasks(env, n, seed=self.seed)

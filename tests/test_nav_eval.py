@@ -1,12 +1,14 @@
 """NavEvalCallback's task lists: the validation list it selects best_model.zip on, and the training-house list."""
 
+from types import SimpleNamespace
+
 import pytest
 from stable_baselines3 import A2C
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_infonav  # noqa: F401  (registers the env ids)
-from sb3_infonav.callbacks import NavEvalCallback
+from sb3_infonav.callbacks import NavEvalCallback, StepGridCheckpoint
 from sb3_infonav.cli import build_parser
 from sb3_infonav.envs import make_test_env
 from sb3_infonav.scenes.tasks import NavTask, save_tasks
@@ -23,6 +25,7 @@ def task_file(tmp_path):
 
 def _started(callback, tmp_path):
     callback.run_dir = tmp_path
+    callback.model = SimpleNamespace(num_timesteps=0, get_env=lambda: SimpleNamespace(num_envs=1))  # a fresh run
     callback._on_training_start()
     return callback
 
@@ -80,3 +83,16 @@ def test_the_final_model_is_validated_only_when_training_reached_its_budget(tmp_
         assert [h["timesteps"] for h in cb.history] == [30] and (tmp_path / "best_model.zip").is_file()
     else:
         assert model.num_timesteps < 30 and cb.history == [] and not (tmp_path / "best_model.zip").exists()
+
+
+def test_a_resumed_run_validates_and_saves_at_the_steps_of_an_uninterrupted_one(tmp_path):
+    # SB3 counts a callback's calls from 0 at each learn(): resumed at 16 steps, every 10 steps would fall on 26, 36
+    env = DummyVecEnv([lambda: make_test_env(resolution=36)] * 2)
+    model = A2C("MultiInputPolicy", env, n_steps=2, seed=0)
+    model.learn(14)  # stops after its 4th rollout, at 16 steps
+    assert model.num_timesteps == 16
+    cb = NavEvalCallback(ENV, dict(resolution=36), n_episodes=1, eval_freq=5, run_dir=tmp_path, verbose=0)
+    save = StepGridCheckpoint(5, str(tmp_path / "checkpoints"), name_prefix="model")
+    model.learn(24, callback=[cb, save], reset_num_timesteps=False)
+    assert [h["timesteps"] for h in cb.history] == [20, 30, 40]
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [f"model_{n}_steps.zip" for n in (20, 30, 40)]

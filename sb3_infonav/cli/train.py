@@ -244,14 +244,12 @@ def build_model(run: dict[str, Any], env: Any, out: Path, progress: bool = True)
 
 def build_callbacks(run: dict[str, Any], out: Path) -> list[Any]:
     """The config's callbacks, checkpoints, and validation evaluation with best-model selection."""
-    from stable_baselines3.common.callbacks import CheckpointCallback
-
-    from sb3_infonav.callbacks import NavEvalCallback
+    from sb3_infonav.callbacks import NavEvalCallback, StepGridCheckpoint
 
     hp = run["hyperparams"]
     callbacks = make_callbacks(hp.get("callback"))
     every = max(1, run["checkpoint_freq"] // run["n_envs"])
-    callbacks.append(CheckpointCallback(every, str(out / "checkpoints"), name_prefix="model"))
+    callbacks.append(StepGridCheckpoint(every, str(out / "checkpoints"), name_prefix="model"))
     if run["eval_freq"] > 0:
         env_kwargs = {**(hp.get("env_kwargs") or {}), "split": "val", **(hp.get("eval_env_kwargs") or {})}
         train_env_kwargs = {**(hp.get("env_kwargs") or {}), "split": "train"}
