@@ -129,7 +129,6 @@ def test_synthhouse_table_i_rows_differ_from_ours_only_by_their_change():
         assert hp == expected, name
 
 
-
 def test_the_long_synthhouse_config_is_the_default_on_20_training_houses_a_category():
     # its results compare house counts: any other difference would confound them
     def section(name):
@@ -138,6 +137,7 @@ def test_the_long_synthhouse_config_is_the_default_on_20_training_houses_a_categ
     long, ours = section("infonav_a2c_long.yml"), section("infonav_a2c.yml")
     assert long.pop("env_kwargs") == {"train_houses": 20}
     assert "env_kwargs" not in ours and long == ours
+
 
 def test_zoo_optimize_samples_the_regularizer_weights(tmp_path, capsys):
     pytest.importorskip("rl_zoo3")
