@@ -129,14 +129,15 @@ def test_synthhouse_table_i_rows_differ_from_ours_only_by_their_change():
         assert hp == expected, name
 
 
-def test_the_long_synthhouse_config_is_the_default_on_20_training_houses_a_category():
-    # its results compare house counts: any other difference would confound them
+def test_the_long_synthhouse_config_is_the_default_for_more_steps():
+    # its results compare budgets: any other difference would confound them
     def section(name):
         return yaml.safe_load(resolve_config_path(name).read_text())["InfoNav/SynthHouse-v0"]
 
     long, ours = section("infonav_a2c_long.yml"), section("infonav_a2c.yml")
-    assert long.pop("env_kwargs") == {"train_houses": 20}
-    assert "env_kwargs" not in ours and long == ours
+    assert ours["env_kwargs"] == {"train_houses": 20}  # the paper's count, 80 training houses
+    assert (long.pop("n_timesteps"), ours.pop("n_timesteps")) == (500_000, 250_000)
+    assert long == ours
 
 
 def test_zoo_optimize_samples_the_regularizer_weights(tmp_path, capsys):

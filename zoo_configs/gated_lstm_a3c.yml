@@ -4,6 +4,8 @@
 #   sb3-infonav zoo train --algo ppo_lstm --env ID --conf-file zoo_configs/gated_lstm_a3c.yml --gym-packages sb3_infonav
 InfoNav/SynthHouse-v0:
   n_envs: 6
+  env_kwargs:
+    train_houses: 20
   n_timesteps: !!float 250000
   policy: MultiInputLstmPolicy
   n_steps: 10

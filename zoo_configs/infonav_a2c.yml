@@ -28,11 +28,18 @@ InfoNav/SynthHouse-v0:
   # - state_dropout=0.4: in each training sample two fifths of the state dimensions are hidden, one mask for the
   #   views and the goal, against the over-fitting of the 32 training houses (test SR over 3 seeds: none 30.3 / 23.2,
   #   0.2 35.6 / 28.5, 0.4 39.3 / 31.1; README "Results");
+  # - 20 training houses a category (env_kwargs train_houses: 20, 80 houses: the paper's AI2-THOR count; the 48
+  #   added ones are generated past house 12 by the same seed rule, val and test houses and task lists unchanged):
+  #   with best_model.zip taken on the whole 250-task validation list, test SR 45.2 / 35.9 over 3 seeds against
+  #   37.0 / 29.2 on the dataset's 8 a category (32 houses; README "Results"), for f's pretraining on 2.5 times
+  #   the images (about 7 min alone) and the houses' generation on first use (about 1 min);
   # - 250k steps, the budget of the runs that measured it (without dropout, validation SR plateaued after about
   #   250k while training-house SR kept rising); best_model.zip is taken by validation SR;
   # - value_init_gain=1.0, SB3's critic-head init, with which every run here was measured (the class default,
   #   0.01, is the learning checks' fix for RMSprop with f trained; not yet measured on this configuration).
   n_envs: 6
+  env_kwargs:
+    train_houses: 20
   n_timesteps: !!float 250000
   policy: MultiInputPolicy
   n_steps: 10

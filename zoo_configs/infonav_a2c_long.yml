@@ -1,19 +1,15 @@
-# Ours, the long SynthHouse configuration: the default (infonav_a2c.yml) trained on the paper's AI2-THOR count of
-# training houses, 20 a category (env_kwargs train_houses: 20, 80 houses; the 48 added ones are generated past house
-# 12 by the same seed rule, so the val and test houses and their task lists are the default's). What bounds the
-# default is generalization from its 32 training houses (validation SR flat from 250k to 600k steps while the
-# training-house SR climbs, README "Results"); the same 250k steps on 2.5 times the houses, with the model taken by
-# validation SR on the whole 250-task validation list, raise the test SR to the paper's AI2-THOR level. About 80 min
-# on 2 cores with two runs at once (f's pretraining on the 80 houses: 12-16 min of it).
+# Ours, the long SynthHouse configuration: the default (infonav_a2c.yml) for 500k steps instead of 250k. On the
+# default's 80 training houses (20 a category) the training houses lead the validation houses by -8 to +22 SR points
+# at 250k steps, against 20-30 on the dataset's 32 houses (whose validation SR stayed flat from 250k to 600k steps),
+# so more steps may still generalize. Its measurement, seed 0 from the default's 250k-step run, is in README "Results".
 #   sb3-infonav train --config infonav_a2c_long.yml
-# Same as benchmarks/ab/default_dropout04_houses20.yml, the runs that measured it.
 InfoNav/SynthHouse-v0:
-  # every setting but train_houses is the default's (tests/test_workflow.py checks it); what each changes from the
+  # every setting but n_timesteps is the default's (tests/test_workflow.py checks it); what each changes from the
   # paper's configuration and why: infonav_a2c.yml's SynthHouse section
   n_envs: 6
   env_kwargs:
     train_houses: 20
-  n_timesteps: !!float 250000
+  n_timesteps: !!float 500000
   policy: MultiInputPolicy
   n_steps: 10
   learning_rate: 0.0005

@@ -50,8 +50,9 @@ InfoNav/SynthHouse-v0:
   pg_coef: 0.0
   ent_coef: 0.0
   ce_target: oracle_action
-  env_kwargs:
+  env_kwargs:  # the paper's 20 training houses a category
     resolution: 300
+    train_houses: 20
   policy_kwargs: "dict(encoder='paper', state_dim=512, latent_dim=512, controller_arch=(1024, 512, 256))"
   callback:
     - sb3_infonav.callbacks.SceneCurriculum:

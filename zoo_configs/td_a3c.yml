@@ -13,6 +13,8 @@ InfoNav/SynthHouse-v0:
   # As infonav_a2c.yml (the CPU default), except: TDA3CPolicy, the policy gradient only: no oracle labels (no cross-
   # entropy, visibility term or replay), an entropy bonus of 0.01.
   n_envs: 6
+  env_kwargs:
+    train_houses: 20
   n_timesteps: !!float 250000
   policy: TDA3CPolicy
   n_steps: 10
