@@ -163,9 +163,10 @@ def _f1(logits: th.Tensor, y: th.Tensor) -> tuple[float, float]:
 def augment_images(x: th.Tensor, generator: th.Generator, shift: int = 4, jitter: float = 0.2) -> th.Tensor:
     """Random shifts and photometric jitter of a float (N, C, H, W) batch in [0, 1], for an f that generalizes.
 
-    f sees 32 training houses; unseen houses differ in their lighting, wall and floor colours and the exact
-    framing of each view. Each image is shifted by up to ``shift`` pixels (edge padding, as DrQ), its brightness
-    and contrast scaled by factors in [1 - jitter, 1 + jitter] and each channel by [1 - jitter / 2, 1 + jitter / 2].
+    f sees a few dozen training houses (32 or 80 on SynthHouse); unseen houses differ in their lighting, wall and
+    floor colours and the exact framing of each view. Each image is shifted by up to ``shift`` pixels (edge
+    padding, as DrQ), its brightness and contrast scaled by factors in [1 - jitter, 1 + jitter] and each channel by
+    [1 - jitter / 2, 1 + jitter / 2].
     No flips: they would invert the bearing that the geometry head learns.
     """
     n, c, h, w = x.shape
