@@ -347,6 +347,12 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--encoder", default="light", help="f's preset: light (64x64, default) or paper")
     p.add_argument("--state-dim", type=int, default=256, help="size of f's states (the policy's state_dim)")
     p.add_argument("--resolution", type=int, default=None, help="image side (default: the env's)")
+    p.add_argument(
+        "--train-houses",
+        type=int,
+        default=None,
+        help="SynthHouse training houses a category (env kwarg train_houses; the default config's: 20)",
+    )
     p.add_argument("--epochs", type=int, default=8)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--geometry-coef", type=float, default=0.0, help="weight of the distance and bearing of each visible class")
@@ -360,6 +366,8 @@ def add_parser(subparsers: Any) -> None:
 
 def _pretrain_command(args: Any) -> int:
     env_kwargs = {} if args.resolution is None else {"resolution": args.resolution}
+    if args.train_houses is not None:
+        env_kwargs["train_houses"] = args.train_houses
     train = scene_images(args.env, "train", env_kwargs)
     try:
         held_out = scene_images(args.env, "val", env_kwargs)
@@ -380,7 +388,9 @@ def _pretrain_command(args: Any) -> int:
     path = save_encoder(result, args.out)
     last = result.history[-1]
     held = f", held-out F1 {last['held_out_f1']:.3f}" if "held_out_f1" in last else ""
-    print(f"Wrote {path} ({len(result.config['classes'])} classes, {args.epochs} epochs{held})")
+    print(
+        f"Wrote {path} ({len(train[0])} training houses, {len(result.config['classes'])} classes, {args.epochs} epochs{held})"
+    )
     return 0
 
 

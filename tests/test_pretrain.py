@@ -199,6 +199,18 @@ def test_pretrain_command_writes_weights_a_model_can_load(tmp_path, capsys):
     InfoNavA2C("MultiInputPolicy", env, encoder_weights=out, policy_kwargs=dict(SMALL, freeze_encoder=True), device="cpu")
 
 
+def test_pretrain_command_takes_the_training_houses_of_a_config(tmp_path, capsys):
+    # the default config trains on train_houses: 20; f pretrained apart must be able to see the same houses
+    from sb3_infonav.cli import main
+
+    args = ["pretrain", "--resolution", "16", "--state-dim", "16", "--epochs", "1", "--no-progress"]
+    assert main([*args, "--train-houses", "1", "--out", str(tmp_path / "f.pt")]) == 0
+    assert "(4 training houses," in capsys.readouterr().out  # the first house of each of the 4 categories
+    with pytest.raises(SystemExit, match="sb3-infonav pretrain: error: train_houses must be a positive int"):
+        main([*args, "--train-houses", "0", "--out", str(tmp_path / "g.pt")])
+    assert not (tmp_path / "g.pt").exists()
+
+
 def test_frozen_f_reads_uint8_images_and_gives_the_states_of_sb3_preprocessing():
     from stable_baselines3.common.policies import BaseModel
 
