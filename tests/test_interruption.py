@@ -132,6 +132,24 @@ def test_an_interrupted_run_keeps_its_replay_for_resume_and_a_finished_one_remov
     assert not (out / "replay_buffer.pt").exists()  # finished: nothing left to resume
 
 
+def test_keep_replay_lets_a_finished_run_be_extended_with_its_replay(tmp_path):
+    # without it an extension's replay starts empty, unlike the longer run it stands for
+    config, out = tmp_path / "c.yml", tmp_path / "run"
+    replay = "  replay_size: 500\n  replay_steps: 1\n  replay_batch_size: 8\n"
+    config.write_text(CONFIG.replace("controller_arch=(16,))", "controller_arch=(16,), freeze_encoder=True)") + replay)
+    args = ["--env", ENV, "--config", str(config), "--out", str(out), "--eval-freq", "0", "--timesteps", "60"]
+    first = _cli(tmp_path, "train", "--no-progress", "--keep-replay", *args)
+    assert first.returncode == 0, first.stderr
+    assert (out / "replay_buffer.pt").is_file()
+    extended = _cli(tmp_path, "train", "--no-progress", "--resume", str(out), "--timesteps", "100")
+    assert extended.returncode == 0, extended.stderr
+    assert "restored 60 labelled transitions to replay from replay_buffer.pt" in extended.stdout
+    assert (out / "replay_buffer.pt").is_file()  # the run's config keeps saying so
+    kept = InfoNavA2C.load(out / "final_model.zip")
+    kept.load_replay_buffer(out / "replay_buffer.pt")
+    assert kept.num_timesteps == 100 and len(kept.replay) == 100
+
+
 def test_a_killed_run_resumes_from_its_newest_checkpoint(tmp_path):
     # SIGKILL (a lost machine) leaves no final_model.zip: the run continues from checkpoints/, not from step 0
     config, out = tmp_path / "c.yml", tmp_path / "run"

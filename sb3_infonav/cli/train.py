@@ -8,7 +8,8 @@ A run directory holds everything needed to rerun or resume the experiment::
     RUN/best_model.zip      the best model by validation SR (the paper's model selection)
     RUN/evaluations.json    the validation metrics of every evaluation
     RUN/final_model.zip     the model at the end (or at Ctrl-C; ``--resume RUN`` continues from it)
-    RUN/replay_buffer.pt    after an interruption, the labelled replay (with replay_steps), which --resume restores
+    RUN/replay_buffer.pt    after an interruption (always with --keep-replay), the labelled replay (with replay_steps),
+                            which --resume restores
     RUN/train_summary.json  steps trained, whether interrupted, the best validation SR, and the wall-clock seconds
                             (encoder pretraining included, summed over the invocations that resumed the run)
 """
@@ -127,6 +128,7 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
         "eval_episodes": args.eval_episodes,
         "eval_train_episodes": args.eval_train_episodes,
         "checkpoint_freq": args.checkpoint_freq,
+        "keep_replay": args.keep_replay,
         "hyperparams": section,
     }
     return run
@@ -291,11 +293,12 @@ def resume_point(out: Path) -> Path:
     return saved
 
 
-def keep_replay(model: Any, out: Path, interrupted: bool) -> None:
+def keep_replay(model: Any, out: Path, interrupted: bool, always: bool = False) -> None:
     """An interrupted run keeps its labelled replay next to final_model.zip, so that ``--resume`` continues with the
-    same data; a finished run removes it (a few hundred MB for the SynthHouse default)."""
+    same data; a finished run removes it (a few hundred MB for the SynthHouse default) unless ``always``
+    (``--keep-replay``), so that ``--resume --timesteps N`` extends it as one longer run would have trained."""
     path = out / REPLAY_FILE
-    if interrupted and getattr(model, "replay", None) is not None and len(model.replay):
+    if (interrupted or always) and getattr(model, "replay", None) is not None and len(model.replay):
         tmp = path.with_name(f".{path.name}.tmp")
         model.save_replay_buffer(tmp)
         tmp.replace(path)
@@ -329,8 +332,10 @@ def train(args: argparse.Namespace) -> int:
         if not cfg.is_file():
             raise SystemExit(f"--resume {out}: no config.yml there (is it a run directory of `sb3-infonav train`?)")
         run = yaml.safe_load(cfg.read_text())
-        if args.timesteps is not None:  # extending a run: its config says the new total, for a later --resume too
-            run["n_timesteps"] = int(args.timesteps)
+        if args.timesteps is not None or args.keep_replay:  # its config says so, for a later --resume too
+            if args.timesteps is not None:  # extending a run to a new total
+                run["n_timesteps"] = int(args.timesteps)
+            run["keep_replay"] = bool(run.get("keep_replay")) or args.keep_replay
             cfg.write_text(yaml.safe_dump(run, sort_keys=False))
         saved = resume_point(out)
         earlier_s = previous_wall_time(out)
@@ -378,7 +383,7 @@ def train(args: argparse.Namespace) -> int:
     finally:
         stop.restore()
     save_atomic(model, out / "final_model.zip")
-    keep_replay(model, out, interrupted)
+    keep_replay(model, out, interrupted, always=bool(run.get("keep_replay")))
     env.close()
     summary = {
         "num_timesteps": int(model.num_timesteps),
@@ -430,5 +435,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--eval-train-episodes", type=positive_int, default=50, help="training-house tasks per evaluation (the curves' gap)"
     )
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints")
+    p.add_argument(
+        "--keep-replay",
+        action="store_true",
+        help="keep the labelled replay when the run finishes too, so that --resume --timesteps N extends it exactly",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=train)
