@@ -31,7 +31,7 @@ InfoNav/SynthHouse-v0:
   # - 20 training houses a category (env_kwargs train_houses: 20, 80 houses: the paper's AI2-THOR count; the 48
   #   added ones are generated past house 12 by the same seed rule, val and test houses and task lists unchanged):
   #   with best_model.zip taken on the whole 250-task validation list, test SR 45.2 / 35.9 over 3 seeds against
-  #   37.0 / 29.2 on the dataset's 8 a category (32 houses; README "Results"), for f's pretraining on 2.5 times
+  #   38.5 / 30.5 on the dataset's 8 a category (32 houses; README "Results"), for f's pretraining on 2.5 times
   #   the images (about 7 min alone) and the houses' generation on first use (about 1 min);
   # - 250k steps, the budget of the runs that measured it (without dropout, validation SR plateaued after about
   #   250k while training-house SR kept rising); best_model.zip is taken by validation SR;
