@@ -332,10 +332,11 @@ def train(args: argparse.Namespace) -> int:
         if not cfg.is_file():
             raise SystemExit(f"--resume {out}: no config.yml there (is it a run directory of `sb3-infonav train`?)")
         run = yaml.safe_load(cfg.read_text())
+        if args.timesteps is not None:  # extending a run to a new total
+            run["n_timesteps"] = int(args.timesteps)
+        if args.keep_replay:
+            run["keep_replay"] = True
         if args.timesteps is not None or args.keep_replay:  # its config says so, for a later --resume too
-            if args.timesteps is not None:  # extending a run to a new total
-                run["n_timesteps"] = int(args.timesteps)
-            run["keep_replay"] = bool(run.get("keep_replay")) or args.keep_replay
             cfg.write_text(yaml.safe_dump(run, sort_keys=False))
         saved = resume_point(out)
         earlier_s = previous_wall_time(out)
