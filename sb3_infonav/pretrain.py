@@ -294,10 +294,13 @@ def pretrain_encoder(
         "image_shape": list(image_shape),
         "classes": classes,
         "epochs": epochs,
+        "batch_size": batch_size,
+        "learning_rate": learning_rate,
         "seed": seed,
         "geometry_coef": geometry_coef,
         "place_coef": place_coef,
         "augment": augment,
+        "train_scenes": [s.name for s in scenes],  # what it learnt from, so that a reuse can be checked
     }
     return PretrainedEncoder({k: v.detach().cpu() for k, v in f.state_dict().items()}, config, history)
 

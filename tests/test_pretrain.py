@@ -1,6 +1,8 @@
 """Pretraining f on the visible objects, the frozen encoder with its state cache, and the train CLI's pretrain stage."""
 
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -242,3 +244,55 @@ def test_the_parameter_average_starts_from_the_pretrained_f_and_shares_its_cache
     cached = len(model.policy.features_extractor._state_cache)
     model.predict(obs)  # the average acts from the states the trained policy cached: nothing new to encode
     assert len(model.policy.features_extractor._state_cache) == cached
+
+
+def test_train_reuses_an_encoder_pretrained_with_the_same_settings_and_nothing_else(tmp_path, capsys):
+    # an ablation grid pretrains the same f for every config of a seed: --encoder reuses it, and the run is the one
+    # that pretraining would have given
+    import yaml
+
+    from sb3_infonav.cli import main
+
+    section = {
+        "n_envs": 2,
+        "env_kwargs": {"train_houses": 1, "resolution": 16},
+        "n_steps": 10,
+        "learning_rate": 1e-3,
+        "use_rms_prop": False,
+        "policy_kwargs": "dict(state_dim=16, latent_dim=8, controller_arch=(32, 16), freeze_encoder=True)",
+        "pretrain_encoder": {"epochs": 1},
+    }
+
+    def config(name, **changes):
+        path = tmp_path / f"{name}.yml"
+        path.write_text(yaml.safe_dump({"InfoNav/SynthHouse-v0": {**section, **changes}}))
+        return str(path)
+
+    base = ["train", "--timesteps", "40", "--eval-freq", "0", "--no-progress", "--seed", "3"]
+    assert main([*base, "--config", config("a"), "--out", str(tmp_path / "a")]) == 0
+    encoder = tmp_path / "a" / "encoder.pt"
+    assert json.loads(encoder.with_name("encoder.pt.json").read_text())["config"]["train_scenes"]
+    capsys.readouterr()
+    assert main([*base, "--config", config("a"), "--out", str(tmp_path / "b"), "--encoder", str(encoder)]) == 0
+    assert f"Pretrained f: reused {encoder}" in capsys.readouterr().out  # and not trained again
+    assert (tmp_path / "b" / "encoder.pt").read_bytes() == encoder.read_bytes()
+    assert yaml.safe_load((tmp_path / "b" / "config.yml").read_text())["encoder_file"] == str(encoder)
+    a, b = (InfoNavA2C.load(tmp_path / r / "final_model.zip").policy.state_dict() for r in ("a", "b"))
+    for k in a:
+        assert th.equal(a[k], b[k]), k
+    # what the file was not pretrained with is refused, naming the difference, before a run directory exists
+    refused = {
+        "epochs 1 (the config's: 2)": (config("epochs", pretrain_encoder={"epochs": 2}), "3"),
+        "seed 3 (the config's: 4)": (config("a"), "4"),
+        "training houses (4 recorded, 8 in the config's train split)": (
+            config("houses", env_kwargs={"train_houses": 2, "resolution": 16}),
+            "3",
+        ),
+        "has no pretrain_encoder stage": (config("none", pretrain_encoder=None), "3"),
+    }
+    for message, (path, seed) in refused.items():
+        out = tmp_path / f"refused_{seed}_{Path(path).stem}"
+        args = [*base[:-1], seed, "--config", path, "--out", str(out), "--encoder", str(encoder)]
+        with pytest.raises(SystemExit, match=re.escape(message)):
+            main(args)
+        assert not out.exists()

@@ -4,6 +4,7 @@ A run directory holds everything needed to rerun or resume the experiment::
 
     RUN/config.yml          the resolved hyperparameters and command-line settings
     RUN/tb/                 tensorboard logs (every loss term, eval/success_rate, eval/spl)
+    RUN/encoder.pt          f from the config's pretrain_encoder stage (or the --encoder file it reused), with .json
     RUN/checkpoints/        periodic checkpoints
     RUN/best_model.zip      the best model by validation SR (the paper's model selection)
     RUN/evaluations.json    the validation metrics of every evaluation
@@ -20,6 +21,7 @@ import argparse
 import importlib
 import json
 import re
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -129,6 +131,7 @@ def resolve(args: argparse.Namespace) -> dict[str, Any]:
         "eval_train_episodes": args.eval_train_episodes,
         "checkpoint_freq": args.checkpoint_freq,
         "keep_replay": args.keep_replay,
+        "encoder_file": args.encoder,
         "hyperparams": section,
     }
     return run
@@ -158,10 +161,19 @@ def algo_class(name: str) -> Any:
 def pretrain_stage(run: dict[str, Any], out: Path, policy_kwargs: dict[str, Any], progress: bool = True) -> Path:
     """The config's ``pretrain_encoder`` stage: f trained on the visible objects of the training houses.
 
-    Writes ``encoder.pt`` (and ``encoder.pt.json``, with held-out accuracy per epoch) into the run directory.
+    Writes ``encoder.pt`` (and ``encoder.pt.json``, with held-out accuracy per epoch) into the run directory. With
+    ``--encoder FILE`` (checked by :func:`check_encoder_file`) the stage copies that file instead of training.
     """
-    from sb3_infonav.pretrain import pretrain_encoder, save_encoder, scene_images
+    from sb3_infonav.pretrain import load_encoder, pretrain_encoder, save_encoder, scene_images
 
+    if run.get("encoder_file"):
+        source = Path(run["encoder_file"])
+        for suffix in ("", ".json"):
+            shutil.copyfile(f"{source}{suffix}", out / f"encoder.pt{suffix}")
+        recorded = "train_scenes" in load_encoder(source).config
+        checked = "settings, seed and training houses" if recorded else "settings and seed; its houses are unrecorded"
+        print(f"Pretrained f: reused {source} (the same {checked})")
+        return out / "encoder.pt"
     spec = dict(run["hyperparams"]["pretrain_encoder"] or {})
     env_kwargs = run["hyperparams"].get("env_kwargs") or {}
     train = scene_images(run["env"], "train", env_kwargs)
@@ -182,6 +194,49 @@ def pretrain_stage(run: dict[str, Any], out: Path, policy_kwargs: dict[str, Any]
     last = result.history[-1]
     print("Pretrained f: " + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in last.items()))
     return save_encoder(result, out / "encoder.pt")
+
+
+def check_encoder_file(run: dict[str, Any]) -> None:
+    """``--encoder FILE`` stands in for the config's ``pretrain_encoder`` stage, so it must be what that stage would
+    train: the same f, settings and seed, learnt from the same training houses. Raise ValueError naming each
+    difference otherwise (an ablation grid pretrains the same f once and reuses it, and nothing else)."""
+    import inspect
+
+    from sb3_infonav.pretrain import load_encoder, pretrain_encoder
+
+    source = run["encoder_file"]
+    hp = run["hyperparams"]
+    if hp.get("pretrain_encoder") is None:
+        where = f"{run['config_file']} [{run['env']}]"
+        raise ValueError(f"--encoder {source}: {where} has no pretrain_encoder stage to stand in for")
+    recorded = load_encoder(source).config
+    params = inspect.signature(pretrain_encoder).parameters.items()
+    defaults = {k: p.default for k, p in params if p.default is not inspect.Parameter.empty}
+    policy_kwargs = parse_policy_kwargs(hp.get("policy_kwargs"))
+    expected = {
+        **{k: defaults[k] for k in ("epochs", "batch_size", "learning_rate", "geometry_coef", "place_coef", "augment")},
+        **dict(hp["pretrain_encoder"] or {}),
+        "encoder": policy_kwargs.get("encoder", "light"),
+        "state_dim": int(policy_kwargs.get("state_dim", 512)),
+        "seed": run["seed"],
+    }
+    if "train_scenes" in recorded:  # files of older versions do not record them
+        import gymnasium as gym
+
+        env_kwargs = {**(hp.get("env_kwargs") or {}), "split": "train"}
+        env = gym.make(run["env"], **env_kwargs)
+        expected["train_scenes"] = list(env.unwrapped.scene_names)
+        env.close()
+    differ = [
+        f"{k} {recorded.get(k, 'unrecorded')!r} (the config's: {v!r})"
+        for k, v in expected.items()
+        if k != "train_scenes" and recorded.get(k, v) != v
+    ]
+    if "train_scenes" in expected and recorded["train_scenes"] != expected["train_scenes"]:
+        n = len(recorded["train_scenes"])
+        differ.append(f"training houses ({n} recorded, {len(expected['train_scenes'])} in the config's train split)")
+    if differ:
+        raise ValueError(f"--encoder {source} was pretrained otherwise than this run would: " + "; ".join(differ))
 
 
 def check_run(run: dict[str, Any]) -> None:
@@ -355,6 +410,8 @@ def train(args: argparse.Namespace) -> int:
         check_env_id(args.env)  # before looking for its section in the config
         run = resolve(args)
         check_run(run)  # before the run directory exists: a bad config leaves nothing behind
+        if run["encoder_file"]:
+            check_encoder_file(run)
         out = Path(args.out) if args.out else default_run_dir(run["env"], run["algo"])
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.yml").write_text(yaml.safe_dump(run, sort_keys=False))
@@ -440,6 +497,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--keep-replay",
         action="store_true",
         help="keep the labelled replay when the run finishes too, so that --resume --timesteps N extends it exactly",
+    )
+    p.add_argument(
+        "--encoder",
+        default=None,
+        metavar="FILE",
+        help="f pretrained by another run with the same settings and seed (its encoder.pt), instead of the "
+        "config's pretrain_encoder stage",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=train)
