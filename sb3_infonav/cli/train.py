@@ -164,13 +164,13 @@ def pretrain_stage(run: dict[str, Any], out: Path, policy_kwargs: dict[str, Any]
     Writes ``encoder.pt`` (and ``encoder.pt.json``, with held-out accuracy per epoch) into the run directory. With
     ``--encoder FILE`` (checked by :func:`check_encoder_file`) the stage copies that file instead of training.
     """
-    from sb3_infonav.pretrain import load_encoder, pretrain_encoder, save_encoder, scene_images
+    from sb3_infonav.pretrain import pretrain_encoder, save_encoder, scene_images
 
     if run.get("encoder_file"):
         source = Path(run["encoder_file"])
         for suffix in ("", ".json"):
             shutil.copyfile(f"{source}{suffix}", out / f"encoder.pt{suffix}")
-        recorded = "train_scenes" in load_encoder(source).config
+        recorded = "train_scenes" in json.loads(Path(f"{source}.json").read_text())["config"]
         checked = "settings, seed and training houses" if recorded else "settings and seed; its houses are unrecorded"
         print(f"Pretrained f: reused {source} (the same {checked})")
         return out / "encoder.pt"
@@ -220,21 +220,17 @@ def check_encoder_file(run: dict[str, Any]) -> None:
         "state_dim": int(policy_kwargs.get("state_dim", 512)),
         "seed": run["seed"],
     }
+    differ = [f"{k} {recorded[k]!r} (the config's: {v!r})" for k, v in expected.items() if recorded.get(k, v) != v]
     if "train_scenes" in recorded:  # files of older versions do not record them
         import gymnasium as gym
 
-        env_kwargs = {**(hp.get("env_kwargs") or {}), "split": "train"}
-        env = gym.make(run["env"], **env_kwargs)
-        expected["train_scenes"] = list(env.unwrapped.scene_names)
+        env = gym.make(run["env"], **{**(hp.get("env_kwargs") or {}), "split": "train"})
+        scenes = list(env.unwrapped.scene_names)
         env.close()
-    differ = [
-        f"{k} {recorded.get(k, 'unrecorded')!r} (the config's: {v!r})"
-        for k, v in expected.items()
-        if k != "train_scenes" and recorded.get(k, v) != v
-    ]
-    if "train_scenes" in expected and recorded["train_scenes"] != expected["train_scenes"]:
-        n = len(recorded["train_scenes"])
-        differ.append(f"training houses ({n} recorded, {len(expected['train_scenes'])} in the config's train split)")
+        if recorded["train_scenes"] != scenes:
+            differ.append(
+                f"training houses ({len(recorded['train_scenes'])} recorded, {len(scenes)} in the config's train split)"
+            )
     if differ:
         raise ValueError(f"--encoder {source} was pretrained otherwise than this run would: " + "; ".join(differ))
 
