@@ -529,7 +529,8 @@ class InfoNavA2C(A2C):
         ce_loss = _masked_mean(ce, labelled)  # finite everywhere: the target set is never empty
         greedy = out.logits.argmax(dim=1)
         hit = shortest.gather(1, greedy.unsqueeze(1)).squeeze(1) | (greedy == a_gt)
-        oracle_accuracy = _masked_mean(hit.float(), labelled).detach()
+        # in float64, so that 270 of 300 reads 0.9 and not 0.8999999762 (a threshold at 0.9 must hold there)
+        oracle_accuracy = _masked_mean(hit.double(), labelled.double()).detach()
 
         reduce = (lambda x: x.mean(dim=1)) if self.loss_reduction == "mean" else (lambda x: x.sum(dim=1))
         zero = out.logits.new_zeros(())
