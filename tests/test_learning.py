@@ -106,7 +106,9 @@ def test_fixed_synthhouse_samples_are_fitted_in_500_updates(config, synthhouse_e
     assert len(samples.actions) == 300
     labels = samples.oracle_actions
     majority = float((labels == labels.mode().values).float().mean())
-    curve = fit_labelled_samples(model, samples, updates=500, eval_every=25, stop_at=0.9)  # checked often: stops sooner
+    # checked every 5 updates: the criterion is 90% at any update up to 500, and at lr 1e-3 the accuracy swings by
+    # up to 0.08 between checks once it climbs (0.88, 0.82, 0.90 at 450, 475, 500 on one machine); it also stops sooner
+    curve = fit_labelled_samples(model, samples, updates=500, eval_every=5, stop_at=0.9)
     assert curve[0] < 0.7 and majority < 0.7  # not already fitted, nor fittable by one constant action
     assert max(curve.values()) >= 0.9, curve
     assert np.isfinite(list(curve.values())).all()
