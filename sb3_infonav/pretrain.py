@@ -354,7 +354,7 @@ def add_parser(subparsers: Any) -> None:
         "--train-houses",
         type=int,
         default=None,
-        help="SynthHouse training houses a category (env kwarg train_houses; the default config's: 20)",
+        help="SynthHouse training houses a category (env kwarg train_houses; the default config's: 40)",
     )
     p.add_argument("--epochs", type=int, default=8)
     p.add_argument("--seed", type=int, default=0)

@@ -202,7 +202,7 @@ def test_pretrain_command_writes_weights_a_model_can_load(tmp_path, capsys):
 
 
 def test_pretrain_command_takes_the_training_houses_of_a_config(tmp_path, capsys):
-    # the default config trains on train_houses: 20; f pretrained apart must be able to see the same houses
+    # the default config trains on train_houses: 40; f pretrained apart must be able to see the same houses
     from sb3_infonav.cli import main
 
     args = ["pretrain", "--resolution", "16", "--state-dim", "16", "--epochs", "1", "--no-progress"]

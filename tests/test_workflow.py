@@ -129,14 +129,20 @@ def test_synthhouse_table_i_rows_differ_from_ours_only_by_their_change():
         assert hp == expected, name
 
 
-def test_the_long_synthhouse_config_is_the_default_for_more_steps():
-    # its results compare budgets: any other difference would confound them
-    def section(name):
-        return yaml.safe_load(resolve_config_path(name).read_text())["InfoNav/SynthHouse-v0"]
+def test_the_long_synthhouse_config_is_the_measured_80_house_default_for_more_steps():
+    # its results compare budgets: any other difference would confound them; it keeps the 80 houses it was measured
+    # on, and differs from today's default only by them and its steps
+    def section(path):
+        return yaml.safe_load(Path(path).read_text())["InfoNav/SynthHouse-v0"]
 
-    long, ours = section("infonav_a2c_long.yml"), section("infonav_a2c.yml")
-    assert ours["env_kwargs"] == {"train_houses": 20}  # the paper's count, 80 training houses
-    assert (long.pop("n_timesteps"), ours.pop("n_timesteps")) == (500_000, 250_000)
+    repo = Path(__file__).resolve().parents[1]
+    long, ours = section(resolve_config_path("infonav_a2c_long.yml")), section(resolve_config_path("infonav_a2c.yml"))
+    measured = section(repo / "benchmarks" / "ab" / "default_dropout04_houses20.yml")
+    assert ours["env_kwargs"] == {"train_houses": 40}  # 160 training houses, twice the paper's count
+    assert long["env_kwargs"] == measured["env_kwargs"] == {"train_houses": 20}  # the paper's count, 80 houses
+    assert (long.pop("n_timesteps"), measured.pop("n_timesteps"), ours.pop("n_timesteps")) == (500_000, 250_000, 250_000)
+    assert long == measured
+    long.pop("env_kwargs"), ours.pop("env_kwargs")
     assert long == ours
 
 

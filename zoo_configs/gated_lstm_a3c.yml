@@ -5,7 +5,7 @@
 InfoNav/SynthHouse-v0:
   n_envs: 6
   env_kwargs:
-    train_houses: 20
+    train_houses: 40
   n_timesteps: !!float 250000
   policy: MultiInputLstmPolicy
   n_steps: 10

@@ -1,13 +1,15 @@
-# Ours, the long SynthHouse configuration: the default (infonav_a2c.yml) for 500k steps instead of 250k. On the
-# default's 80 training houses (20 a category) the training houses lead the validation houses by -8 to +22 SR points
-# at 250k steps, against 20-30 on the dataset's 32 houses (whose validation SR stayed flat from 250k to 600k steps),
-# so more steps may still generalize. Measured on seed 0 (the default's 250k-step run continued; README "Results"):
-# test SR 46.0 / 31.2 against 44.4 / 37.6 for the same run's best model by 250k, so the extra steps buy nothing
-# measurable there; it reaches the 45% aimed for on known targets, as the default does. About 2 h on 2 cores.
+# Ours, the long SynthHouse configuration: the paper's 80 training houses (20 a category, the previous default,
+# benchmarks/ab/default_dropout04_houses20.yml) for 500k steps instead of 250k. On those houses the training houses
+# lead the validation houses by -8 to +22 SR points at 250k steps, against 20-30 on the dataset's 32 houses (whose
+# validation SR stayed flat from 250k to 600k steps), so more steps may still generalize. Measured on seed 0 (the
+# 250k-step run continued; README "Results"): test SR 46.0 / 31.2 against 44.4 / 37.6 for the same run's best model
+# by 250k, so the extra steps buy nothing measurable there; it reaches the 45% aimed for on known targets. The
+# default (infonav_a2c.yml) has since doubled the training houses, unmeasured at 500k. About 2 h on 2 cores.
 #   sb3-infonav train --config infonav_a2c_long.yml
 InfoNav/SynthHouse-v0:
-  # every setting but n_timesteps is the default's (tests/test_workflow.py checks it); what each changes from the
-  # paper's configuration and why: infonav_a2c.yml's SynthHouse section
+  # every setting but n_timesteps is benchmarks/ab/default_dropout04_houses20.yml's, and every one but n_timesteps
+  # and train_houses the default's (tests/test_workflow.py checks both); what each changes from the paper's
+  # configuration and why: infonav_a2c.yml's SynthHouse section
   n_envs: 6
   env_kwargs:
     train_houses: 20

@@ -13,7 +13,7 @@ InfoNav/SynthHouse-v0:
   # As infonav_a2c.yml (the CPU default), except: vf_coef=0 (no value term).
   n_envs: 6
   env_kwargs:
-    train_houses: 20
+    train_houses: 40
   n_timesteps: !!float 250000
   policy: MultiInputPolicy
   n_steps: 10

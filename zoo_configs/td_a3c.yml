@@ -14,7 +14,7 @@ InfoNav/SynthHouse-v0:
   # entropy, visibility term or replay), an entropy bonus of 0.01.
   n_envs: 6
   env_kwargs:
-    train_houses: 20
+    train_houses: 40
   n_timesteps: !!float 250000
   policy: TDA3CPolicy
   n_steps: 10
