@@ -145,11 +145,13 @@ class InfoNavA2C(A2C):
         and policy-gradient terms are not replayed. Needs a frozen f (``policy_kwargs=dict(freeze_encoder=True)``):
         the replay keeps f's states, not the images
     :param replay_batch_size: transitions per replayed gradient step
-    :param autocast: ``"bfloat16"`` runs the policy's passes of the updates (the rollout's and the replayed ones)
-        under :func:`torch.autocast`, so that their matrix products and those of the backward pass are in bfloat16
-        while the parameters, the optimizer and acting stay in float32. A replay step of the default SynthHouse
-        model is about 1.6x faster on a CPU with AMX or AVX-512 BF16 (``benchmarks/bench_replay_step.py``), slower
-        on one without; its effect on learning is not measured yet. None (default): float32 throughout
+    :param autocast: ``"bfloat16"`` runs the policy's passes of training under :func:`torch.autocast`: those of the
+        updates (the rollout's and the replayed ones, and so their backward pass) and the rollouts' acting passes, so
+        that their matrix products are in bfloat16. The parameters, the optimizer, the loss terms, the rollout's
+        values and log-probabilities and a frozen f's cached states stay in float32, and so does acting outside
+        training (:meth:`predict`, validation, evaluation). It pays on a CPU with AMX or AVX-512 BF16
+        (``benchmarks/bench_replay_step.py``, ``benchmarks/bench_train.py``) and costs on one without. None
+        (default): float32 throughout
     :param ema_decay: keep an exponential moving average of the policy's parameters, updated after every optimizer
         step (w_avg <- decay w_avg + (1 - decay) w), and act with it in :meth:`predict`, validation, evaluation and
         export; the rollouts keep acting with the trained parameters. Against the noise of the last updates; saved
@@ -416,48 +418,53 @@ class InfoNavA2C(A2C):
         rollout_buffer.reset()
         callback.on_rollout_start()
 
-        while n_steps < n_rollout_steps:
+        # one autocast context for the whole rollout: the parameters do not change within it, and autocast keeps their
+        # bfloat16 casts until its outermost context ends, so they are cast once a rollout rather than once a step
+        with self._autocast():
+            while n_steps < n_rollout_steps:
+                with th.no_grad():
+                    obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
+                    actions, values, log_probs = self.policy(obs_tensor)
+                values, log_probs = values.float(), log_probs.float()
+                actions = actions.cpu().numpy()
+
+                new_obs, rewards, dones, infos = env.step(actions)
+                if self.needs_oracle_labels:
+                    self._check_oracle_labels(env, infos)
+
+                self.num_timesteps += env.num_envs
+
+                with self._full_precision():  # validation, checkpoints and logging see the float32 model
+                    callback.update_locals(locals())
+                    if not callback.on_step():
+                        return False
+
+                self._update_info_buffer(infos, dones)
+                n_steps += 1
+
+                if isinstance(self.action_space, spaces.Discrete):
+                    actions = actions.reshape(-1, 1)
+
+                # bootstrap truncated episodes with the value of their last observation (SB3 GH#633)
+                for idx, done in enumerate(dones):
+                    if (
+                        done
+                        and infos[idx].get("terminal_observation") is not None
+                        and infos[idx].get("TimeLimit.truncated", False)
+                    ):
+                        terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
+                        with th.no_grad():
+                            terminal_value = self.policy.predict_values(terminal_obs)[0].float()  # type: ignore[arg-type]
+                        rewards[idx] += self.gamma * terminal_value
+
+                # the infos of step(a_t) label s_t, i.e. self._last_obs (GraphNavEnv: "the label belongs to the state
+                # in which the agent acted"), also on a terminal step, where new_obs is already the next episode's
+                rollout_buffer.add(self._last_obs, actions, rewards, self._last_episode_starts, values, log_probs, infos=infos)  # type: ignore[arg-type]
+                self._last_obs = new_obs  # type: ignore[assignment]
+                self._last_episode_starts = dones
+
             with th.no_grad():
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
-                actions, values, log_probs = self.policy(obs_tensor)
-            actions = actions.cpu().numpy()
-
-            new_obs, rewards, dones, infos = env.step(actions)
-            if self.needs_oracle_labels:
-                self._check_oracle_labels(env, infos)
-
-            self.num_timesteps += env.num_envs
-
-            callback.update_locals(locals())
-            if not callback.on_step():
-                return False
-
-            self._update_info_buffer(infos, dones)
-            n_steps += 1
-
-            if isinstance(self.action_space, spaces.Discrete):
-                actions = actions.reshape(-1, 1)
-
-            # bootstrap truncated episodes with the value of their last observation (SB3 GH#633)
-            for idx, done in enumerate(dones):
-                if (
-                    done
-                    and infos[idx].get("terminal_observation") is not None
-                    and infos[idx].get("TimeLimit.truncated", False)
-                ):
-                    terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
-                    with th.no_grad():
-                        terminal_value = self.policy.predict_values(terminal_obs)[0]  # type: ignore[arg-type]
-                    rewards[idx] += self.gamma * terminal_value
-
-            # the infos of step(a_t) label s_t, i.e. self._last_obs (GraphNavEnv: "the label belongs to the state
-            # in which the agent acted"), also on a terminal step, where new_obs is already the next episode's
-            rollout_buffer.add(self._last_obs, actions, rewards, self._last_episode_starts, values, log_probs, infos=infos)  # type: ignore[arg-type]
-            self._last_obs = new_obs  # type: ignore[assignment]
-            self._last_episode_starts = dones
-
-        with th.no_grad():
-            values = self.policy.predict_values(obs_as_tensor(new_obs, self.device))  # type: ignore[arg-type]
+                values = self.policy.predict_values(obs_as_tensor(new_obs, self.device)).float()  # type: ignore[arg-type]
 
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
         callback.update_locals(locals())
@@ -602,6 +609,12 @@ class InfoNavA2C(A2C):
         if self.autocast is None:
             return contextlib.nullcontext()
         return th.autocast(self.device.type, dtype=th.bfloat16)
+
+    def _full_precision(self) -> th.autocast | contextlib.nullcontext[None]:
+        """Float32 inside a pass under :meth:`_autocast` (which keeps its cached casts across it)."""
+        if self.autocast is None:
+            return contextlib.nullcontext()
+        return th.autocast(self.device.type, enabled=False)
 
     def _optimize(self, weighted: dict[str, th.Tensor]) -> th.Tensor:
         """Sum the weighted terms, and take one clipped optimizer step on the sum (stopping on a non-finite one)."""

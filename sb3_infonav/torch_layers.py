@@ -343,7 +343,8 @@ class InfoNavExtractor(BaseFeaturesExtractor):
             new_images = images[list(missing.values())]
             if new_images.dtype == th.uint8:  # as SB3 would have preprocessed them
                 new_images = new_images.float() / self.pixel_scale
-            with th.no_grad():
+            # a cached state outlives the pass that asked for it: compute it in float32 under any caller's autocast
+            with th.no_grad(), th.autocast(new_images.device.type, enabled=False):
                 new = self.state_of(new_images)
             for k, state in zip(missing, new):
                 cache[k] = state

@@ -4,6 +4,7 @@ what it refuses."""
 import pytest
 import torch as th
 from cue_env import SMALL_POLICY, SMALL_TDA3C, CueEnv
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_infonav import InfoNavA2C
@@ -125,6 +126,42 @@ def test_bfloat16_autocast_gives_the_float32_terms_to_bfloat16_precision_and_lea
     for _ in range(30):
         after = model.replay_step()["ce_loss"].item()
     assert after < before
+
+
+def test_bfloat16_autocast_acts_in_the_rollouts_and_keeps_values_and_cached_states_in_float32():
+    model = make_model(replay_size=1000, replay_steps=1, replay_batch_size=16, autocast="bfloat16")
+    policy, seen = model.policy, []
+    extract_features = policy.extract_features
+
+    def spy(*args, **kwargs):
+        seen.append(th.is_autocast_enabled("cpu"))
+        return extract_features(*args, **kwargs)
+
+    class Callback(BaseCallback):
+        def _on_step(self):
+            in_callbacks.append(th.is_autocast_enabled("cpu"))
+            return True
+
+    in_callbacks = []
+    policy.extract_features = spy
+    model.learn(3 * 16, callback=Callback())
+    assert seen and all(seen)  # every pass of the rollouts and the updates ran under autocast
+    assert len(in_callbacks) == 3 * 8 and not any(in_callbacks)  # validation and checkpoints see the float32 model
+    assert model.rollout_buffer.values.dtype == model.rollout_buffer.log_probs.dtype == "float32"
+    # f's states are cached as float32 and equal to a float32 pass, whatever context first encoded them
+    extractor = policy.features_extractor
+    states = list(extractor._state_cache.values())
+    assert states and all(s.dtype == th.float32 for s in states)
+    obs = policy.obs_to_tensor(model.env.reset())[0]
+    with th.no_grad():
+        cached = extract_features(obs)
+        extractor.clear_cache()
+        fresh = extract_features(obs)
+    assert th.equal(cached, fresh)
+    # acting outside training stays float32
+    seen.clear()
+    model.predict(model.env.reset(), deterministic=True)
+    assert not any(seen)
 
 
 def test_a_saved_replay_comes_back_whole_into_a_loaded_model_and_a_mismatch_is_named(tmp_path):
