@@ -2,13 +2,14 @@
 
     python benchmarks/bench_train.py [--env InfoNav/SynthHouse-v0] [--n-envs 6] [--steps 1200] [--repeats 5] [--warmup N]
         [--policy-kwargs "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128))"]
-        [--algo-kwargs "dict(replay_size=30000, replay_steps=4, visibility_coef=1.0)"] [--json FILE]
+        [--algo-kwargs "dict(replay_size=30000, replay_steps=4, visibility_coef=1.0)"] [--bfloat16] [--json FILE]
 
 Three models train on the same env with the same n_envs and n_steps:
 - InfoNavA2C with InfoNavPolicy and its full loss (f also encodes x^gt_{t+1}, and each distinct image of a
   batch once);
 - SB3's ``A2C("MultiInputPolicy")``: NatureCNN per image key (CombinedExtractor), SB3's own buffer;
-- SB3's A2C with TDA3CPolicy (the same f as InfoNavA2C, fusion and controller without imagination).
+- SB3's A2C with TDA3CPolicy (the same f as InfoNavA2C, fusion and controller without imagination);
+- with ``--bfloat16``, also InfoNavA2C with ``autocast="bfloat16"`` (its passes of training in bfloat16).
 
 The repeats alternate between the models so that a slow phase of a shared machine hits all alike; the
 report is the median samples/s of each, the ratios, the split of InfoNavA2C's time (env, acting forward,
@@ -58,6 +59,7 @@ def main() -> None:
         "--algo-kwargs", default="dict()", help="InfoNavA2C kwargs (a dict expression), e.g. the default config's replay"
     )
     p.add_argument("--threads", type=int, default=2, help="torch threads")
+    p.add_argument("--bfloat16", action="store_true", help="also time InfoNavA2C with autocast='bfloat16'")
     p.add_argument("--subproc", action="store_true", help="SubprocVecEnv instead of DummyVecEnv")
     p.add_argument("--device", default="cpu")
     p.add_argument("--json", help="also write the results to this file")
@@ -77,6 +79,18 @@ def main() -> None:
         "InfoNavA2C": InfoNavA2C(
             "MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **{**common, **algo_kwargs}
         ),
+        **(
+            {
+                "InfoNavA2C-bf16": InfoNavA2C(
+                    "MultiInputPolicy",
+                    env(),
+                    policy_kwargs={"encoder": args.encoder, **extra},
+                    **{**common, **algo_kwargs, "autocast": "bfloat16"},
+                )
+            }
+            if args.bfloat16
+            else {}
+        ),
         "A2C-MultiInput": A2C("MultiInputPolicy", env(), **common),
         "A2C-TDA3C": A2C(TDA3CPolicy, env(), policy_kwargs={"encoder": args.encoder, **tda3c_kwargs}, **common),
     }
@@ -93,7 +107,8 @@ def main() -> None:
         model.learn(max(2 * batch, args.warmup))  # warm-up: allocations, first-call overheads, the state cache
     cached = len(getattr(models["InfoNavA2C"].policy.features_extractor, "_state_cache", {}))
     print(f"  InfoNavA2C's frozen f holds the states of {cached} distinct images after the warm-up")
-    split = time_split(models["InfoNavA2C"])
+    ours = [name for name in models if name.startswith("InfoNavA2C")]
+    splits = {name: time_split(models[name]) for name in ours}
 
     rates: dict[str, list[float]] = {name: [] for name in models}
     for _ in range(args.repeats):
@@ -103,16 +118,22 @@ def main() -> None:
             rates[name].append(steps / (time.perf_counter() - t0))
 
     medians = {name: statistics.median(r) for name, r in rates.items()}
-    ratios = {name: medians["InfoNavA2C"] / medians[name] for name in models if name != "InfoNavA2C"}
+    ratios = {
+        f"{a} / {b}": medians[a] / medians[b] for a in ours for b in models if b != a and not (a == "InfoNavA2C" and b in ours)
+    }
     buffers = {name: rollout_bytes_per_transition(model.rollout_buffer) for name, model in models.items()}
     print("training samples/s (median of repeats; all repeats):")
     for name in models:
         print(f"  {name:15s} {medians[name]:8.1f}   [{', '.join(f'{r:.1f}' for r in rates[name])}]")
     for name, r in ratios.items():
-        print(f"  ratio InfoNavA2C / {name}: {r:.2f}")
-    total = split.pop("total")
-    shares = {k: v / total for k, v in split.items()}
-    print("InfoNavA2C time split over all timed repeats: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in shares.items()))
+        print(f"  ratio {name}: {r:.2f}")
+    shares = {}
+    for name, split in splits.items():
+        total = split.pop("total")
+        shares[name] = {k: v / total for k, v in split.items()}
+        print(
+            f"{name} time split over all timed repeats: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in shares[name].items())
+        )
     print("rollout buffer bytes per transition: " + ", ".join(f"{k} {v:.0f}" for k, v in buffers.items()))
     if args.json:
         with open(args.json, "w") as f:
@@ -120,7 +141,8 @@ def main() -> None:
                 "samples_per_s": rates,
                 "median": medians,
                 "ratios": ratios,
-                "time_split": shares,
+                "time_split": shares["InfoNavA2C"],
+                **({"time_split_bf16": shares["InfoNavA2C-bf16"]} if args.bfloat16 else {}),
                 "cached_states_after_warmup": cached,
             }
             json.dump(
