@@ -118,9 +118,9 @@ def main() -> None:
             rates[name].append(steps / (time.perf_counter() - t0))
 
     medians = {name: statistics.median(r) for name, r in rates.items()}
-    ratios = {
-        f"{a} / {b}": medians[a] / medians[b] for a in ours for b in models if b != a and not (a == "InfoNavA2C" and b in ours)
-    }
+    ratios = {f"{a} / {b}": medians[a] / medians[b] for a in ours for b in models if b not in ours}
+    if args.bfloat16:
+        ratios["InfoNavA2C-bf16 / InfoNavA2C"] = medians["InfoNavA2C-bf16"] / medians["InfoNavA2C"]
     buffers = {name: rollout_bytes_per_transition(model.rollout_buffer) for name, model in models.items()}
     print("training samples/s (median of repeats; all repeats):")
     for name in models:

@@ -434,7 +434,7 @@ class InfoNavA2C(A2C):
 
                 self.num_timesteps += env.num_envs
 
-                with self._full_precision():  # validation, checkpoints and logging see the float32 model
+                with self._autocast(enabled=False):  # validation, checkpoints and logging see the float32 model
                     callback.update_locals(locals())
                     if not callback.on_step():
                         return False
@@ -603,18 +603,13 @@ class InfoNavA2C(A2C):
         self._optimize(self.weighted_terms(terms))
         return terms
 
-    def _autocast(self) -> th.autocast | contextlib.nullcontext[None]:
-        """The context of an update's pass of the policy: bfloat16 autocast, or nothing (see ``autocast``); the loss
-        terms are computed outside it, in float32."""
+    def _autocast(self, enabled: bool = True) -> th.autocast | contextlib.nullcontext[None]:
+        """The context of a training pass of the policy: bfloat16 autocast, or nothing (see ``autocast``); the loss
+        terms are computed outside it, in float32. ``enabled=False`` returns to float32 inside such a pass (its cached
+        casts of the weights survive)."""
         if self.autocast is None:
             return contextlib.nullcontext()
-        return th.autocast(self.device.type, dtype=th.bfloat16)
-
-    def _full_precision(self) -> th.autocast | contextlib.nullcontext[None]:
-        """Float32 inside a pass under :meth:`_autocast` (which keeps its cached casts across it)."""
-        if self.autocast is None:
-            return contextlib.nullcontext()
-        return th.autocast(self.device.type, enabled=False)
+        return th.autocast(self.device.type, dtype=th.bfloat16, enabled=enabled)
 
     def _optimize(self, weighted: dict[str, th.Tensor]) -> th.Tensor:
         """Sum the weighted terms, and take one clipped optimizer step on the sum (stopping on a non-finite one)."""
