@@ -1,0 +1,202 @@
+"""The margin of one model over another, run by run on the same seeds: paired differences, a paired t-test and a
+bootstrap interval over seeds and test tasks (not a test; reads committed records).
+
+    python benchmarks/compare_runs.py --a "Ours=docs/results/runs/houses40_s{seed}" \\
+        --b "TD-A3C(BC)=docs/results/runs/td40_s{seed}" --seeds 0 1 2 3 --json docs/results/margin_160houses.json
+
+Each side is ``NAME=DIR`` with ``{seed}`` standing for the seed: a record directory as committed under
+``docs/results/runs/`` (``test_known_metrics.json`` and ``test_novel_metrics.json``, the ``metrics.json`` of
+``sb3-infonav evaluate RUN/best_model.zip --split test --targets known|novel``, and the run's
+``train_summary.json``). The two runs of a seed are paired; so are their test episodes, which must be the same
+tasks in the same order (the test lists are fixed, so a mismatch means a wrong directory, and is refused with the
+task named).
+
+Two spreads answer two questions. The paired t over seeds (n - 1 degrees of freedom) asks whether the margin
+would survive another training seed. The bootstrap resamples seeds, then the tasks of each seed (one draw of
+task indices for both models, as they ran the same tasks), so its interval holds the spread of training and of
+the finite test list together. With few seeds both are wide.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shlex
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+TARGETS = ("known", "novel")
+METRICS = ("sr", "spl")
+
+
+def load_record(directory: Path, targets: str) -> dict[str, Any]:
+    """The test metrics of one record directory for one target split (its ``test_{targets}_metrics.json``)."""
+    path = directory / f"test_{targets}_metrics.json"
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{path} not found: a record directory (docs/results/runs/RUN) holds test_known_metrics.json and "
+            "test_novel_metrics.json, the metrics.json of `sb3-infonav evaluate --split test --targets known|novel`"
+        )
+    doc = json.loads(path.read_text())
+    if "episodes" not in doc:
+        raise ValueError(f"{path} has no 'episodes': the comparison pairs test tasks, so it needs the per-episode results")
+    return doc
+
+
+def episode_values(doc: dict[str, Any], metric: str) -> np.ndarray:
+    """Per-episode values of a metric: success (0/1) for ``sr``, the episode's SPL for ``spl``."""
+    key = {"sr": "success", "spl": "spl"}[metric]
+    return np.array([float(e[key]) for e in doc["episodes"]])
+
+
+def check_same_tasks(a: dict[str, Any], b: dict[str, Any], where: str) -> None:
+    """Raise ValueError unless the two evaluations ran the same tasks in the same order."""
+    ta, tb = [e["task"] for e in a["episodes"]], [e["task"] for e in b["episodes"]]
+    if len(ta) != len(tb):
+        raise ValueError(f"{where}: {len(ta)} episodes against {len(tb)}; both evaluations must run the same test list")
+    for i, (x, y) in enumerate(zip(ta, tb)):
+        if x != y:
+            raise ValueError(f"{where}: episode {i} ran task {x} in one record and {y} in the other")
+
+
+def paired_t(diffs: np.ndarray) -> tuple[float, float]:
+    """The paired t statistic of per-seed differences and its two-sided p (n - 1 degrees of freedom)."""
+    n = len(diffs)
+    if n < 2:
+        return math.nan, math.nan
+    sd = float(np.std(diffs, ddof=1))
+    if sd == 0.0:
+        return (math.inf if diffs.mean() > 0 else -math.inf if diffs.mean() < 0 else math.nan), 0.0
+    t = float(diffs.mean() / (sd / math.sqrt(n)))
+    return t, float(2.0 * stats.t.sf(abs(t), df=n - 1))
+
+
+def bootstrap_interval(
+    a: list[np.ndarray], b: list[np.ndarray], n_resamples: int = 10000, seed: int = 0, level: float = 0.95
+) -> tuple[float, float]:
+    """A percentile interval of the mean margin, resampling seeds and then the tasks of each resampled seed.
+
+    :param a: per seed, the per-task values of model a
+    :param b: the same of model b (same tasks, same order)
+    """
+    rng = np.random.default_rng(seed)
+    diffs = [x - y for x, y in zip(a, b)]
+    n_seeds = len(diffs)
+    means = np.empty(n_resamples)
+    for r in range(n_resamples):
+        picked = rng.integers(n_seeds, size=n_seeds)
+        means[r] = np.mean([diffs[s][rng.integers(len(diffs[s]), size=len(diffs[s]))].mean() for s in picked])
+    lo, hi = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
+    return float(lo), float(hi)
+
+
+def compare(a_dirs: list[Path], b_dirs: list[Path], seeds: list[int], n_resamples: int = 10000) -> dict[str, Any]:
+    """Per target split and metric: each seed's values and margin (points), their mean and std, the paired t and p,
+    and the bootstrap interval; and the best validation SR of each run from ``train_summary.json`` when present."""
+    if len(a_dirs) != len(b_dirs) or len(a_dirs) != len(seeds):
+        raise ValueError("one directory of each model per seed")
+    out: dict[str, Any] = {"seeds": seeds, "a": [str(d) for d in a_dirs], "b": [str(d) for d in b_dirs]}
+    for targets in TARGETS:
+        docs = [(load_record(x, targets), load_record(y, targets)) for x, y in zip(a_dirs, b_dirs)]
+        for (da, db), x, y in zip(docs, a_dirs, b_dirs):
+            check_same_tasks(da, db, f"{x} and {y}, {targets} targets")
+        for metric in METRICS:
+            va = [episode_values(da, metric) for da, _ in docs]
+            vb = [episode_values(db, metric) for _, db in docs]
+            per_a = np.array([100 * v.mean() for v in va])
+            per_b = np.array([100 * v.mean() for v in vb])
+            diffs = per_a - per_b
+            t, p = paired_t(diffs)
+            lo, hi = bootstrap_interval(va, vb, n_resamples)
+            out[f"{targets}_{metric}"] = {
+                "a": per_a.round(2).tolist(),
+                "b": per_b.round(2).tolist(),
+                "margin": diffs.round(2).tolist(),
+                "mean_a": round(float(per_a.mean()), 2),
+                "mean_b": round(float(per_b.mean()), 2),
+                "mean_margin": round(float(diffs.mean()), 2),
+                "std_margin": round(float(np.std(diffs, ddof=1)), 2) if len(diffs) > 1 else None,
+                "seeds_ahead": int((diffs > 0).sum()),
+                "paired_t": round(t, 3),
+                "p_two_sided": round(p, 4),
+                "bootstrap_95": [round(100 * lo, 2), round(100 * hi, 2)],
+            }
+    val = []
+    for x, y in zip(a_dirs, b_dirs):
+        files = [d / "train_summary.json" for d in (x, y)]
+        if not all(f.is_file() for f in files):
+            val = []
+            break
+        val.append([json.loads(f.read_text())["best_val_success_rate"] * 100 for f in files])
+    if val:
+        v = np.array(val)
+        t, p = paired_t(v[:, 0] - v[:, 1])
+        out["best_val_sr"] = {
+            "a": v[:, 0].round(2).tolist(),
+            "b": v[:, 1].round(2).tolist(),
+            "margin": (v[:, 0] - v[:, 1]).round(2).tolist(),
+            "mean_margin": round(float((v[:, 0] - v[:, 1]).mean()), 2),
+            "paired_t": round(t, 3),
+            "p_two_sided": round(p, 4),
+        }
+    return out
+
+
+def markdown(result: dict[str, Any], name_a: str, name_b: str) -> str:
+    """The comparison as a Markdown table, one row per target split and metric."""
+    lines = [
+        f"| targets | metric | {name_a} | {name_b} | margin per seed | mean margin | seeds ahead | paired t (p) "
+        "| 95% bootstrap |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    n = len(result["seeds"])
+    for targets in TARGETS:
+        for metric in METRICS:
+            r = result[f"{targets}_{metric}"]
+            per_seed = " / ".join(f"{m:+.1f}" for m in r["margin"])
+            lo, hi = r["bootstrap_95"]
+            lines.append(
+                f"| {targets} | {metric.upper()} | {r['mean_a']:.1f} | {r['mean_b']:.1f} | {per_seed} | "
+                f"{r['mean_margin']:+.1f} | {r['seeds_ahead']} of {n} | {r['paired_t']:.2f} ({r['p_two_sided']:.3f}) | "
+                f"{lo:+.1f} to {hi:+.1f} |"
+            )
+    if "best_val_sr" in result:
+        r = result["best_val_sr"]
+        per_seed = " / ".join(f"{m:+.1f}" for m in r["margin"])
+        lines.append(
+            f"| validation | best SR | {np.mean(r['a']):.1f} | {np.mean(r['b']):.1f} | {per_seed} | {r['mean_margin']:+.1f} | "
+            f"{sum(m > 0 for m in r['margin'])} of {n} | {r['paired_t']:.2f} ({r['p_two_sided']:.3f}) | - |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--a", required=True, help="NAME=DIR with {seed}: the model whose margin is measured")
+    p.add_argument("--b", required=True, help="NAME=DIR with {seed}: the model it is measured against")
+    p.add_argument("--seeds", type=int, nargs="+", required=True)
+    p.add_argument("--resamples", type=int, default=10000)
+    p.add_argument("--json", type=Path, default=None, help="also write the comparison to this file")
+    args = p.parse_args()
+    sides = []
+    for spec in (args.a, args.b):
+        if "=" not in spec or "{seed}" not in spec:
+            raise SystemExit(f"expected NAME=DIR with {{seed}} in DIR, got {spec!r}")
+        name, pattern = spec.split("=", 1)
+        sides.append((name, [Path(pattern.format(seed=s)) for s in args.seeds]))
+    (name_a, dirs_a), (name_b, dirs_b) = sides
+    result = compare(dirs_a, dirs_b, args.seeds, args.resamples)
+    result["names"] = [name_a, name_b]
+    print(markdown(result, name_a, name_b))
+    if args.json:
+        result["command"] = "python " + shlex.join(["benchmarks/compare_runs.py", *sys.argv[1:]])
+        args.json.write_text(json.dumps(result, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,89 @@
+"""benchmarks/compare_runs.py: paired margins of two models over seeds, on records as docs/results/runs/ holds them."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "benchmarks" / "compare_runs.py"
+
+
+def _module():
+    spec = importlib.util.spec_from_file_location("compare_runs", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _record(directory: Path, successes: dict[str, list[int]], best_val: float, tasks_offset: int = 0) -> Path:
+    directory.mkdir(parents=True)
+    for targets, s in successes.items():
+        episodes = [
+            {"task": {"scene": "SynthHouse11", "start": i + tasks_offset}, "success": bool(x), "spl": 0.5 * x}
+            for i, x in enumerate(s)
+        ]
+        (directory / f"test_{targets}_metrics.json").write_text(json.dumps({"summary": {}, "episodes": episodes}))
+    (directory / "train_summary.json").write_text(json.dumps({"best_val_success_rate": best_val}))
+    return directory
+
+
+def test_margins_t_and_interval_match_their_definitions(tmp_path):
+    rng = np.random.default_rng(0)
+    a_dirs, b_dirs, sr_a, sr_b = [], [], [], []
+    for seed in range(4):
+        sa = {t: rng.binomial(1, 0.5, size=40).tolist() for t in ("known", "novel")}
+        sb = {t: rng.binomial(1, 0.4, size=40).tolist() for t in ("known", "novel")}
+        a_dirs.append(_record(tmp_path / f"a{seed}", sa, 0.4 + 0.01 * seed))
+        b_dirs.append(_record(tmp_path / f"b{seed}", sb, 0.5))
+        sr_a.append(100 * np.mean(sa["known"]))
+        sr_b.append(100 * np.mean(sb["known"]))
+    result = _module().compare(a_dirs, b_dirs, [0, 1, 2, 3], n_resamples=500)
+    known = result["known_sr"]
+    assert known["margin"] == pytest.approx(np.round(np.array(sr_a) - np.array(sr_b), 2))
+    t, p = stats.ttest_rel(sr_a, sr_b)
+    assert known["paired_t"] == pytest.approx(t, abs=1e-3)
+    assert known["p_two_sided"] == pytest.approx(p, abs=1e-4)
+    lo, hi = known["bootstrap_95"]
+    assert lo < known["mean_margin"] < hi
+    assert result["known_spl"]["mean_margin"] == pytest.approx(known["mean_margin"] / 2, abs=0.02)
+    assert result["best_val_sr"]["margin"] == pytest.approx([-10.0, -9.0, -8.0, -7.0])
+
+
+def test_records_of_different_tasks_are_refused_with_the_task_named(tmp_path):
+    a = _record(tmp_path / "a0", {"known": [1, 0], "novel": [1, 1]}, 0.5)
+    b = _record(tmp_path / "b0", {"known": [1, 0], "novel": [0, 1]}, 0.5, tasks_offset=1)
+    with pytest.raises(ValueError, match="episode 0 ran task"):
+        _module().compare([a], [b], [0])
+
+
+def test_a_record_without_episodes_is_refused(tmp_path):
+    a = _record(tmp_path / "a0", {"known": [1], "novel": [1]}, 0.5)
+    b = tmp_path / "b0"
+    b.mkdir()
+    for t in ("known", "novel"):
+        (b / f"test_{t}_metrics.json").write_text(json.dumps({"summary": {"sr": 1.0}}))
+    with pytest.raises(ValueError, match="no 'episodes'"):
+        _module().compare([a], [b], [0])
+
+
+def test_the_command_line_prints_a_table_and_writes_the_json_with_its_command(tmp_path):
+    for seed in range(2):
+        _record(tmp_path / f"a{seed}", {"known": [1, 1, 0], "novel": [1, 0, 0]}, 0.5)
+        _record(tmp_path / f"b{seed}", {"known": [1, 0, 0], "novel": [1, 0, 0]}, 0.5)
+    out = tmp_path / "margin.json"
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPT), "--a", f"A={tmp_path}/a{{seed}}", "--b", f"B={tmp_path}/b{{seed}}", "--seeds", "0", "1",
+         "--resamples", "100", "--json", str(out)],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert "| known | SR | 66.7 | 33.3 | +33.3 / +33.3 | +33.3 | 2 of 2 |" in proc.stdout
+    doc = json.loads(out.read_text())
+    assert doc["names"] == ["A", "B"] and "--seeds 0 1" in doc["command"]
