@@ -1,11 +1,13 @@
 """Learning curves of training runs: SR on training houses and on validation houses against env steps.
 
-    python benchmarks/plot_curves.py RUN_DIR [RUN_DIR ...] [--labels A B ...] --out docs/results/curves.png
-        [--json docs/results/curves.json]
+    python benchmarks/plot_curves.py RUN_DIR [RUN_DIR ...] [--labels A B ...] [--group-by-label]
+        --out docs/results/curves.png [--json docs/results/curves.json]
 
 Each run directory is one of ``sb3-infonav train`` (its ``evaluations.json``: validation SR/SPL and, when
 measured, training-house SR at every evaluation). The JSON gets the curves, each run's command (from
-``config.yml``) and the train/validation gap at the last evaluation.
+``config.yml``) and the train/validation gap at the last evaluation. ``--group-by-label`` groups the runs by the
+part of their label before the first comma (a model, with ", seed N" after it): one colour family and line style
+per group, and each group's mean over its runs as a thick line.
 """
 
 from __future__ import annotations
@@ -27,6 +29,25 @@ def load(run: Path) -> dict:
     return {"run": str(run), "config": config, "history": history}
 
 
+# per group: the colour map of its runs and the colour of its mean
+GROUP_COLOURS = (("Blues", "navy"), ("Oranges", "saddlebrown"), ("Greens", "darkgreen"), ("Purples", "indigo"))
+GROUP_LINES = ("-", "--")
+
+
+def _group_styles(labels: list[str], groups: list[str]) -> list[dict]:
+    """Matplotlib kwargs per run: none without groups, else a shade of its group's colour map and its line style."""
+    if not groups:
+        return [{} for _ in labels]
+    styles = []
+    for label in labels:
+        g = groups.index(label.split(",")[0])
+        n = sum(other.split(",")[0] == groups[g] for other in labels)
+        k = sum(other.split(",")[0] == groups[g] for other in labels[: len(styles)])
+        cmap = plt.get_cmap(GROUP_COLOURS[g % len(GROUP_COLOURS)][0])
+        styles.append({"color": cmap(0.35 + 0.45 * k / max(n - 1, 1)), "linestyle": GROUP_LINES[g % 2], "alpha": 0.8})
+    return styles
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("runs", nargs="+", type=Path)
@@ -34,21 +55,26 @@ def main() -> None:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--title", default="SynthHouse: success rate during training (sampled actions)")
+    p.add_argument(
+        "--group-by-label", action="store_true", help="a colour family per label prefix (before the first comma), and its mean"
+    )
     args = p.parse_args()
     labels = args.labels or [r.name for r in args.runs]
     if len(labels) != len(args.runs):
         raise SystemExit(f"--labels: {len(labels)} labels for {len(args.runs)} runs")
     runs = [load(r) for r in args.runs]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True, constrained_layout=True)
+    groups = list(dict.fromkeys(label.split(",")[0] for label in labels)) if args.group_by_label else []
+    styles = _group_styles(labels, groups)
     summary = []
-    for label, run in zip(labels, runs):
+    for label, run, style in zip(labels, runs, styles):
         h = run["history"]
         steps = [r["timesteps"] for r in h]
         val = [100 * r["success_rate"] for r in h]
-        line = axes[1].plot(steps, val, marker="o", label=label)[0]
+        axes[1].plot(steps, val, marker="o", label=label, **style)
         train = [(r["timesteps"], 100 * r["train_success_rate"]) for r in h if "train_success_rate" in r]
         if train:
-            axes[0].plot(*zip(*train), marker="o", color=line.get_color(), label=label)
+            axes[0].plot(*zip(*train), marker="o", label=label, **style)
         last = h[-1]
         gap = 100 * (last.get("train_success_rate", float("nan")) - last["success_rate"])
         summary.append(
@@ -66,6 +92,16 @@ def main() -> None:
                 "train_minus_val_sr_points": round(gap, 1),
             }
         )
+    for i, group in enumerate(groups):  # each group's mean where all its runs have a value
+        members = [s for s in summary if s["label"].split(",")[0] == group]
+        for ax, key in ((axes[0], "train_success_rate"), (axes[1], "success_rate")):
+            curves = [{r["timesteps"]: r[key] for r in s["curve"] if key in r} for s in members]
+            common = sorted(set.intersection(*(set(c) for c in curves)))
+            if common:
+                mean = [100 * sum(c[t] for c in curves) / len(curves) for t in common]
+                colour, line = GROUP_COLOURS[i % len(GROUP_COLOURS)][1], GROUP_LINES[i % 2]
+                label = f"{group}, mean of {len(members)}" if key == "success_rate" else None
+                ax.plot(common, mean, color=colour, linewidth=3, linestyle=line, label=label)
     for ax, title in zip(axes, ("training houses", "validation houses (unseen)")):
         ax.set_title(title)
         ax.set_xlabel("env steps")
