@@ -66,14 +66,12 @@ def check_same_tasks(a: dict[str, Any], b: dict[str, Any], where: str) -> None:
 
 def paired_t(diffs: np.ndarray) -> tuple[float, float]:
     """The paired t statistic of per-seed differences and its two-sided p (n - 1 degrees of freedom)."""
-    n = len(diffs)
-    if n < 2:
+    if len(diffs) < 2:
         return math.nan, math.nan
-    sd = float(np.std(diffs, ddof=1))
-    if sd == 0.0:
-        return (math.inf if diffs.mean() > 0 else -math.inf if diffs.mean() < 0 else math.nan), 0.0
-    t = float(diffs.mean() / (sd / math.sqrt(n)))
-    return t, float(2.0 * stats.t.sf(abs(t), df=n - 1))
+    if np.ptp(diffs) == 0.0:  # no spread: scipy would warn and divide by zero
+        return math.copysign(math.inf, diffs[0]) if diffs[0] else math.nan, 0.0
+    result = stats.ttest_1samp(diffs, 0.0)
+    return float(result.statistic), float(result.pvalue)
 
 
 def bootstrap_interval(
