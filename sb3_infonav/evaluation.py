@@ -27,6 +27,7 @@ from sb3_infonav.metrics import DEFAULT_MEASURES, EpisodeRecorder, EpisodeResult
 from sb3_infonav.scenes.oracle import SceneOracle
 from sb3_infonav.scenes.scene_graph import ACTIONS, IMAGE_GOAL, STOP, SceneGraph
 from sb3_infonav.scenes.tasks import NavTask, task_from_entry
+from sb3_infonav.validation import check_observation
 
 #: JSON schema tag of the file written by ``sb3-infonav evaluate``.
 SCHEMA = "sb3-infonav/evaluation/v1"
@@ -196,10 +197,24 @@ class ModelPolicy(EvalPolicy):
     :param deterministic: take the most likely action instead of sampling
     :param label: row name
     :param seed: base seed of the sampled actions
+    :param stop_threshold: sample stop only where the policy gives it at least this probability (the other
+        actions keep their ratios); 0 samples the policy as it is, as the paper does. A decoding rule for
+        deployment, to be chosen on validation houses: a stop ends the episode, so a stop drawn at a small
+        probability far from the goal costs the whole episode.
     """
 
-    def __init__(self, model: Any, deterministic: bool = False, label: str = "model", seed: int = 0) -> None:
+    def __init__(
+        self, model: Any, deterministic: bool = False, label: str = "model", seed: int = 0, stop_threshold: float = 0.0
+    ) -> None:
         self.model, self.deterministic, self.label, self.seed = model, deterministic, label, int(seed)
+        self.stop_threshold = float(stop_threshold)
+        if not 0.0 <= self.stop_threshold < 1.0:
+            raise ValueError(f"stop_threshold must be in [0, 1), got {stop_threshold!r}")
+        if self.stop_threshold > 0.0:
+            if deterministic:
+                raise ValueError("stop_threshold applies to sampled actions; it has no meaning with deterministic=True")
+            if getattr(model.policy, "lstm_actor", None) is not None:
+                raise ValueError("stop_threshold needs a feed-forward policy; a recurrent one keeps its state in predict()")
         self._state: Any = None
         self._rng_states: dict[int, Any] = {}
 
@@ -222,8 +237,24 @@ class ModelPolicy(EvalPolicy):
             self._rng_states[env_index] = (torch.get_rng_state(), [torch.cuda.get_rng_state(d) for d in self._cuda()])
 
     def _predict_one(self, obs: Any, state: Any, episode_start: np.ndarray) -> tuple[np.ndarray, Any]:
+        if self.stop_threshold > 0.0:
+            return self._sample_with_stop_threshold(obs), state
         # non-recurrent policies ignore state and episode_start and hand the state back unchanged
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=self.deterministic)
+
+    def _sample_with_stop_threshold(self, obs: Any) -> np.ndarray:
+        import torch
+
+        policy = self.model.policy
+        policy.set_training_mode(False)
+        check_observation(obs, policy.observation_space)  # as InfoNav policies' predict() does
+        obs_tensor, _ = policy.obs_to_tensor(obs)
+        with torch.no_grad():
+            # z is sampled inside, as in predict(deterministic=False)
+            probs = policy.get_distribution(obs_tensor).distribution.probs
+            is_stop = torch.arange(probs.shape[-1], device=probs.device) == STOP
+            probs = probs.masked_fill(is_stop & (probs[:, STOP : STOP + 1] < self.stop_threshold), 0.0)
+            return torch.multinomial(probs, 1)[:, 0].cpu().numpy()
 
     def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
         import torch

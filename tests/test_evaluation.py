@@ -621,3 +621,60 @@ def test_near_miss_share_counts_wrong_stops_close_to_the_goal_only():
     s = summarize(episodes)
     assert s["end_wrong_stop"] == pytest.approx(3 / 5)
     assert s["end_wrong_stop_near"] == pytest.approx(2 / 5)
+
+
+# ---------------------------------------------------------------------------------------------- stop threshold
+@pytest.mark.parametrize("algo", ["a2c", "infonav_a2c"])
+def test_stop_threshold_masks_unlikely_stops_only(algo, tasks, tiny_model):
+    """Stops sampled below the threshold never happen; a threshold under every stop probability changes nothing
+    of the stop's chances, and the episodes do not depend on the worker layout."""
+    import torch
+    from stable_baselines3 import A2C
+
+    if algo == "a2c":
+        model = A2C.load(tiny_model, device="cpu")
+    else:
+        model = _tiny(algo, gym.make(ENV, resolution=RES, targets="all"))
+    env_kwargs = {"targets": "all", "resolution": RES}
+    probs = []
+    env = gym.make(ENV, **env_kwargs)
+    for task in tasks[:4]:
+        obs, _ = env.reset(options={"task": task})
+        obs_t, _ = model.policy.obs_to_tensor(obs)
+        with torch.no_grad():
+            probs.append(float(model.policy.get_distribution(obs_t).distribution.probs[0, STOP]))
+    # a young policy is close to uniform: its stop probability is near 1/7 everywhere
+    assert 0.05 < min(probs) and max(probs) < 0.4
+    masked = evaluate(ENV, tasks[:4], ModelPolicy(model, stop_threshold=0.5), env_kwargs, progress=False)
+    assert all(STOP not in e.actions for e in masked.episodes)
+    assert all(e.end == "step_limit" and e.path_length == 100 for e in masked.episodes)
+    low = [
+        evaluate(ENV, tasks[:4], ModelPolicy(model, stop_threshold=0.01), env_kwargs, n_envs=n, progress=False) for n in (1, 2)
+    ]
+    assert [e.to_dict() for e in low[0].episodes] == [e.to_dict() for e in low[1].episodes]
+    assert sum(e.actions[-1] == STOP for e in low[0].episodes) >= 3  # a stop of ~1/7 a step ends most in 100 steps
+
+
+def test_stop_threshold_errors_name_the_conflict(tiny_model, task_file, tmp_path):
+    from stable_baselines3 import A2C
+
+    model = A2C.load(tiny_model, device="cpu")
+    with pytest.raises(ValueError, match=r"stop_threshold must be in \[0, 1\), got 1.0"):
+        ModelPolicy(model, stop_threshold=1.0)
+    with pytest.raises(ValueError, match="deterministic=True"):
+        ModelPolicy(model, deterministic=True, stop_threshold=0.3)
+    recurrent = _tiny("recurrent_ppo", gym.make(ENV, resolution=RES, targets="all"))
+    with pytest.raises(ValueError, match="feed-forward"):
+        ModelPolicy(recurrent, stop_threshold=0.3)
+    argv = ["evaluate", "--env", ENV, "--targets", "all", "--tasks", str(task_file), "--out", str(tmp_path / "x")]
+    for extra, words in (
+        ([str(tiny_model), "--stop-threshold", "-0.1"], "--stop-threshold must be in [0, 1), got -0.1"),
+        ([str(tiny_model), "--stop-threshold", "0.3", "--deterministic"], "--deterministic"),
+        (["--policy", "oracle", "--stop-threshold", "0.3"], "--policy oracle"),
+    ):
+        with pytest.raises(SystemExit) as e:
+            main([*argv, *extra])
+        assert words in str(e.value)
+    assert main([*argv, str(tiny_model), "--stop-threshold", "0.3", "--maps", "0"]) == 0
+    doc = json.loads((tmp_path / "x" / "metrics.json").read_text())
+    assert doc["config"]["stop_threshold"] == 0.3

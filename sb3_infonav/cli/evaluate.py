@@ -12,7 +12,7 @@ Writes under ``--out``:
 
     {"schema": "sb3-infonav/evaluation/v1",
      "label": <model file name without .zip> | "oracle" | "random",
-     "config": {"env_id", "split", "targets", "policy", "model", "algo", "deterministic", "seed",
+     "config": {"env_id", "split", "targets", "policy", "model", "algo", "deterministic", "stop_threshold", "seed",
                 "n_envs", "n_tasks", "tasks_file", "env_kwargs", "bin_width"},
      "summary": {"n_episodes", "sr", "spl", "n_long", "sr_long", "spl_long", "p", "cr",
                  "mean_path_length", "mean_shortest_path_length", "mean_collisions",
@@ -85,6 +85,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("--baselines", action="store_true", help="also evaluate the oracle and random rows on the same tasks")
     p.add_argument("--deterministic", action="store_true", help="take the most likely action instead of sampling")
+    p.add_argument(
+        "--stop-threshold",
+        type=float,
+        default=0.0,
+        metavar="TAU",
+        help="sample stop only where the policy gives it probability >= TAU (default 0: the policy as it is, as the "
+        "paper samples); a decoding rule to choose on --split val",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of task sampling, of the random policy and of torch")
     p.add_argument("--device", default="auto", help="torch device of the model (default auto)")
     p.add_argument("--algo", default="auto", choices=("auto", *ALGOS), help="SB3 class to load MODEL with (default auto)")
@@ -183,6 +191,12 @@ def run(args: argparse.Namespace) -> int:
         raise _fail(f"--episodes must be at least 1, got {args.episodes}")
     if args.video < 0 or args.maps < 0:
         raise _fail("--video and --maps must not be negative")
+    if not 0.0 <= args.stop_threshold < 1.0:
+        raise _fail(f"--stop-threshold must be in [0, 1), got {args.stop_threshold}")
+    if args.stop_threshold > 0.0 and (args.deterministic or policy_name != "model"):
+        raise _fail(
+            "--stop-threshold applies to a model's sampled actions; drop it with --deterministic or --policy oracle|random"
+        )
     try:
         extra = json.loads(args.env_kwargs) if args.env_kwargs else {}
     except json.JSONDecodeError as e:
@@ -244,6 +258,7 @@ def run(args: argparse.Namespace) -> int:
         "model": str(args.model) if args.model else None,
         "algo": ev.resolve_algo(args.model, args.algo) if args.model else None,
         "deterministic": bool(args.deterministic),
+        "stop_threshold": args.stop_threshold,
         "seed": args.seed,
         "n_envs": args.n_envs,
         "n_tasks": len(tasks),
@@ -258,7 +273,9 @@ def run(args: argparse.Namespace) -> int:
         if name == "random":
             return ev.RandomPolicy(args.seed)
         label = Path(args.model).name.removesuffix(".zip")
-        return ev.ModelPolicy(model, deterministic=args.deterministic, label=label, seed=args.seed)
+        return ev.ModelPolicy(
+            model, deterministic=args.deterministic, label=label, seed=args.seed, stop_threshold=args.stop_threshold
+        )
 
     names = [policy_name] + ([n for n in ("oracle", "random") if n != policy_name] if args.baselines else [])
     results = []
