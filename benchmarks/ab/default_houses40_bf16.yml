@@ -2,7 +2,8 @@
 # autocast: bfloat16: the policy's passes of training (the rollouts' acting, the updates and the replayed steps) in
 # bfloat16 under torch.autocast, the parameters, the optimizer and the loss terms in float32. A replayed step, most of
 # the default's time, is 1.7x faster on this CPU (AVX-512 BF16; benchmarks/bench_replay_step.py); this asks whether
-# learning is the same at that speed.
+# learning is the same at that speed. Over seeds 0, 1 and 3 it tests at 47.7 / 36.1 SR against float32's 46.0 / 38.1
+# on the same seeds (README "Results"): a tie, so the default stays float32.
 InfoNav/SynthHouse-v0:
   # The CPU default; what it changes from the paper's configuration and why (each measured, see README "Results"):
   # - f is pretrained on the objects visible in each view of the training houses and on each visible class's
