@@ -34,9 +34,13 @@ TARGETS = ("known", "novel")
 METRICS = ("sr", "spl")
 
 
-def load_record(directory: Path, targets: str) -> dict[str, Any]:
-    """The test metrics of one record directory for one target split (its ``test_{targets}_metrics.json``)."""
-    path = directory / f"test_{targets}_metrics.json"
+METRICS_FILE = "test_{targets}_metrics.json"
+
+
+def load_record(directory: Path, targets: str, metrics_file: str = METRICS_FILE) -> dict[str, Any]:
+    """The test metrics of one record directory for one target split (its ``test_{targets}_metrics.json``, or
+    another evaluation of the same run named by ``metrics_file``)."""
+    path = directory / metrics_file.format(targets=targets)
     if not path.is_file():
         raise FileNotFoundError(
             f"{path} not found: a record directory (docs/results/runs/RUN) holds test_known_metrics.json and "
@@ -93,14 +97,16 @@ def bootstrap_interval(
     return float(lo), float(hi)
 
 
-def compare(a_dirs: list[Path], b_dirs: list[Path], seeds: list[int], n_resamples: int = 10000) -> dict[str, Any]:
+def compare(
+    a_dirs: list[Path], b_dirs: list[Path], seeds: list[int], n_resamples: int = 10000, metrics_file: str = METRICS_FILE
+) -> dict[str, Any]:
     """Per target split and metric: each seed's values and margin (points), their mean and std, the paired t and p,
     and the bootstrap interval; and the best validation SR of each run from ``train_summary.json`` when present."""
     if len(a_dirs) != len(b_dirs) or len(a_dirs) != len(seeds):
         raise ValueError("one directory of each model per seed")
     out: dict[str, Any] = {"seeds": seeds, "a": [str(d) for d in a_dirs], "b": [str(d) for d in b_dirs]}
     for targets in TARGETS:
-        docs = [(load_record(x, targets), load_record(y, targets)) for x, y in zip(a_dirs, b_dirs)]
+        docs = [(load_record(x, targets, metrics_file), load_record(y, targets, metrics_file)) for x, y in zip(a_dirs, b_dirs)]
         for (da, db), x, y in zip(docs, a_dirs, b_dirs):
             check_same_tasks(da, db, f"{x} and {y}, {targets} targets")
         for metric in METRICS:
@@ -179,6 +185,11 @@ def main() -> None:
     p.add_argument("--b", required=True, help="NAME=DIR with {seed}: the model it is measured against")
     p.add_argument("--seeds", type=int, nargs="+", required=True)
     p.add_argument("--resamples", type=int, default=10000)
+    p.add_argument(
+        "--metrics",
+        default=METRICS_FILE,
+        help="the evaluation file of each record, {targets} standing for known|novel (default %(default)s)",
+    )
     p.add_argument("--json", type=Path, default=None, help="also write the comparison to this file")
     args = p.parse_args()
     sides = []
@@ -188,7 +199,9 @@ def main() -> None:
         name, pattern = spec.split("=", 1)
         sides.append((name, [Path(pattern.format(seed=s)) for s in args.seeds]))
     (name_a, dirs_a), (name_b, dirs_b) = sides
-    result = compare(dirs_a, dirs_b, args.seeds, args.resamples)
+    if "{targets}" not in args.metrics:
+        raise SystemExit(f"--metrics must contain {{targets}}, got {args.metrics!r}")
+    result = compare(dirs_a, dirs_b, args.seeds, args.resamples, args.metrics)
     result["names"] = [name_a, name_b]
     print(markdown(result, name_a, name_b))
     if args.json:

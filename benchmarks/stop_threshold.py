@@ -1,4 +1,4 @@
-"""The stop threshold of ``sb3-infonav evaluate --stop-threshold``: SR and how episodes end, per model and threshold
+"""The stop threshold of ``sb3-infonav evaluate --stop-threshold``: SR, SPL and how episodes end, per model and threshold
 (not a test; runs the evaluations, or reuses those already written under ``--root``).
 
 Choose the threshold on validation houses, then read it once on the test houses:
@@ -91,13 +91,14 @@ def main() -> None:
             rows[key]["mean_sr"] = float(np.mean([rows[key][t]["sr"] for t in args.targets]))
         best = max(rows, key=lambda k: rows[k]["mean_sr"])
         groups[group] = {"models": names, "by_tau": rows, "best_tau": float(best)}
-    print(f"| group | tau | {' | '.join(f'SR {t}' for t in args.targets)} | wrong stop | of which within 0.5 m | step limit |")
-    print("|---|---|" + "---|" * (len(args.targets) + 3))
+    head = " | ".join(f"SR {t} | SPL {t}" for t in args.targets)
+    print(f"| group | tau | {head} | wrong stop | of which within 0.5 m | step limit |")
+    print("|---|---|" + "---|" * (2 * len(args.targets) + 3))
     for group, g in groups.items():
         for key, r in g["by_tau"].items():
             ends = [100 * float(np.mean([r[t][k] for t in args.targets])) for k in KEYS[2:]]
             mark = " (best)" if float(key) == g["best_tau"] else ""
-            srs = " | ".join(f"{100 * r[t]['sr']:.1f}" for t in args.targets)
+            srs = " | ".join(f"{100 * r[t]['sr']:.1f} | {100 * r[t]['spl']:.1f}" for t in args.targets)
             print(f"| {group} ({len(g['models'])}) | {key}{mark} | {srs} | " + " | ".join(f"{e:.1f}" for e in ends) + " |")
     if args.json:
         doc = {

@@ -87,3 +87,27 @@ def test_the_command_line_prints_a_table_and_writes_the_json_with_its_command(tm
     assert "| known | SR | 66.7 | 33.3 | +33.3 / +33.3 | +33.3 | 2 of 2 |" in proc.stdout
     doc = json.loads(out.read_text())
     assert doc["names"] == ["A", "B"] and "--seeds 0 1" in doc["command"]
+
+
+def test_another_evaluation_of_the_same_runs_is_read_by_its_file_name(tmp_path):
+    a = _record(tmp_path / "a0", {"known": [1, 0], "novel": [1, 1]}, 0.5)
+    b = _record(tmp_path / "b0", {"known": [1, 0], "novel": [0, 1]}, 0.5)
+    for d, known in ((a, [1, 1]), (b, [0, 0])):  # the same runs under another decoding rule
+        for t in ("known", "novel"):
+            episodes = [
+                {"task": {"scene": "SynthHouse11", "start": i}, "success": bool(x), "spl": 0.5 * x}
+                for i, x in enumerate(known)
+            ]
+            (d / f"test_{t}_stop_metrics.json").write_text(json.dumps({"episodes": episodes}))
+    module = _module()
+    assert module.compare([a], [b], [0])["known_sr"]["mean_margin"] == pytest.approx(0.0)
+    stop = module.compare([a], [b], [0], 100, "test_{targets}_stop_metrics.json")
+    assert stop["known_sr"]["mean_margin"] == pytest.approx(100.0)
+    with pytest.raises(FileNotFoundError, match="test_known_other_metrics.json not found"):
+        module.compare([a], [b], [0], 100, "test_{targets}_other_metrics.json")
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPT), "--a", f"A={tmp_path}/a{{seed}}", "--b", f"B={tmp_path}/b{{seed}}", "--seeds", "0",
+         "--metrics", "test_stop_metrics.json"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert proc.returncode != 0 and "must contain {targets}" in proc.stderr

@@ -31,7 +31,7 @@ def test_reuses_written_evaluations_and_picks_the_best_mean(tmp_path):
     models = [f"G/{n}={tmp_path / n}.zip" for n in ("a", "b")]
     cmd = [sys.executable, str(SCRIPT), "--taus", "0", "0.3", "--root", str(tmp_path / "grid"), "--json", str(out)]
     done = subprocess.run([*cmd, "--models", *models], capture_output=True, text=True, check=True)
-    assert "| G (2) | 0.3 (best) | 34.0 | 28.0 |" in done.stdout
+    assert "| G (2) | 0.3 (best) | 34.0 | 17.0 | 28.0 | 14.0 |" in done.stdout
     doc = json.loads(out.read_text())
     group = doc["groups"]["G"]
     assert group["best_tau"] == 0.3 and group["models"] == ["a", "b"]
