@@ -245,6 +245,8 @@ class ModelPolicy(EvalPolicy):
     def _sample_with_stop_threshold(self, obs: Any) -> np.ndarray:
         import torch
 
+        from sb3_infonav.policies import mask_unlikely_stop
+
         policy = self.model.policy
         policy.set_training_mode(False)
         check_observation(obs, policy.observation_space)  # as InfoNav policies' predict() does
@@ -252,9 +254,7 @@ class ModelPolicy(EvalPolicy):
         with torch.no_grad():
             # z is sampled inside, as in predict(deterministic=False)
             probs = policy.get_distribution(obs_tensor).distribution.probs
-            is_stop = torch.arange(probs.shape[-1], device=probs.device) == STOP
-            probs = probs.masked_fill(is_stop & (probs[:, STOP : STOP + 1] < self.stop_threshold), 0.0)
-            return torch.multinomial(probs, 1)[:, 0].cpu().numpy()
+            return torch.multinomial(mask_unlikely_stop(probs, self.stop_threshold), 1)[:, 0].cpu().numpy()
 
     def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
         import torch

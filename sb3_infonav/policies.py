@@ -24,6 +24,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_infonav.scenes.scene_graph import STOP
 from sb3_infonav.torch_layers import Imagination, ImaginationModule, InfoNavExtractor, TargetDrivenModule
 from sb3_infonav.validation import check_observation
 
@@ -93,10 +94,41 @@ def _fused_adam_kwargs(
     return {**optimizer_kwargs, "fused": True}
 
 
+def mask_unlikely_stop(probs: th.Tensor, threshold: float) -> th.Tensor:
+    """Action probabilities (batch, 7) with stop set to 0 in the rows that give it less than ``threshold``; the other
+    actions keep their ratios (sampling renormalizes)."""
+    is_stop = th.arange(probs.shape[-1], device=probs.device) == STOP
+    return probs.masked_fill(is_stop & (probs[:, STOP : STOP + 1] < threshold), 0.0)
+
+
 class _SharedEncoderPolicy(ActorCriticPolicy):
-    """An actor-critic over one :class:`InfoNavExtractor`, shared by the actor and the critic (encode once)."""
+    """An actor-critic over one :class:`InfoNavExtractor`, shared by the actor and the critic (encode once).
+
+    ``policy.stop_threshold = tau`` makes ``predict`` (sampled actions only) draw stop only where the policy gives it
+    at least tau; rollouts and the loss are not affected. It is a decoding rule for deployment, not saved with the
+    model: ``sb3-infonav evaluate --stop-threshold`` applies the same rule to any SB3 policy (README "Results").
+    """
 
     features_extractor: InfoNavExtractor
+    _stop_threshold: float = 0.0
+
+    @property
+    def stop_threshold(self) -> float:
+        return self._stop_threshold
+
+    @stop_threshold.setter
+    def stop_threshold(self, value: float) -> None:
+        if not 0.0 <= float(value) < 1.0:
+            raise ValueError(f"stop_threshold must be in [0, 1), got {value!r}")
+        self._stop_threshold = float(value)
+
+    def _select_actions(self, distribution: Any, deterministic: bool) -> th.Tensor:
+        if deterministic or self._stop_threshold <= 0.0:
+            return distribution.get_actions(deterministic=deterministic)
+        return th.multinomial(mask_unlikely_stop(distribution.distribution.probs, self._stop_threshold), 1)[:, 0]
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        return self._select_actions(self.get_distribution(observation), deterministic)
 
     def __init__(
         self,
@@ -370,7 +402,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         latent = self.mlp_extractor.forward_actor(self.extract_features(observation), deterministic=deterministic)
-        return self._get_action_dist_from_latent(latent).get_actions(deterministic=deterministic)
+        return self._select_actions(self._get_action_dist_from_latent(latent), deterministic)
 
     def evaluate_features(
         self, features: th.Tensor, actions: th.Tensor, oracle_actions: th.Tensor, target_state: th.Tensor | None = None

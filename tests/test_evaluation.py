@@ -678,3 +678,27 @@ def test_stop_threshold_errors_name_the_conflict(tiny_model, task_file, tmp_path
     assert main([*argv, str(tiny_model), "--stop-threshold", "0.3", "--maps", "0"]) == 0
     doc = json.loads((tmp_path / "x" / "metrics.json").read_text())
     assert doc["config"]["stop_threshold"] == 0.3
+
+
+def test_policy_stop_threshold_acts_in_predict_only(tasks):
+    """InfoNav policies take the same rule in predict(); rollouts and the argmax are left alone."""
+    import torch
+
+    model = _tiny("infonav_a2c", gym.make(ENV, resolution=RES, targets="all"))
+    env = gym.make(ENV, resolution=RES, targets="all")
+    obs, _ = env.reset(options={"task": tasks[0]})
+    batch = {k: np.repeat(np.asarray(v)[None], 200, axis=0) for k, v in obs.items()}
+    torch.manual_seed(0)
+    assert (model.predict(batch)[0] == STOP).sum() > 5  # ~1/7 of 200
+    model.policy.stop_threshold = 0.5
+    torch.manual_seed(0)
+    assert not (model.predict(batch)[0] == STOP).any()
+    obs_t, _ = model.policy.obs_to_tensor(batch)
+    with torch.no_grad():
+        actions, _, _ = model.policy(obs_t)  # what a rollout draws
+        greedy = model.predict(batch, deterministic=True)[0]
+    assert (actions == STOP).any()
+    model.policy.stop_threshold = 0.0
+    assert (model.predict(batch, deterministic=True)[0] == greedy).all()
+    with pytest.raises(ValueError, match=r"stop_threshold must be in \[0, 1\), got 1.5"):
+        model.policy.stop_threshold = 1.5
