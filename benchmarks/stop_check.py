@@ -32,6 +32,8 @@ def main() -> None:
     p.add_argument("--out", default=None)
     args = p.parse_args()
     model = InfoNavA2C.load(args.model, device="cpu")
+    # a loaded policy is in training mode: state dropout would hide part of every state, as predict() never does
+    model.policy.set_training_mode(False)
     env = gym.make(args.env, split=args.split, targets=args.targets)
     rng = np.random.default_rng(args.seed)
     th.manual_seed(args.seed)
