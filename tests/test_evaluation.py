@@ -680,12 +680,16 @@ def test_stop_threshold_errors_name_the_conflict(tiny_model, task_file, tmp_path
     assert doc["config"]["stop_threshold"] == 0.3
 
 
-def test_policy_stop_threshold_acts_in_predict_only(tasks):
-    """InfoNav policies take the same rule in predict(); rollouts and the argmax are left alone."""
+@pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
+def test_policy_stop_threshold_acts_in_predict_only(tasks, policy):
+    """InfoNav and TD-A3C policies take the same rule in predict(); rollouts and the argmax are left alone."""
     import torch
 
-    model = _tiny("infonav_a2c", gym.make(ENV, resolution=RES, targets="all"))
+    from sb3_infonav import InfoNavA2C
+
+    kwargs = {"state_dim": 32, "controller_arch": [32], **({"latent_dim": 16} if policy == "MultiInputPolicy" else {})}
     env = gym.make(ENV, resolution=RES, targets="all")
+    model = InfoNavA2C(policy, env, n_steps=8, seed=0, device="cpu", policy_kwargs=kwargs)
     obs, _ = env.reset(options={"task": tasks[0]})
     batch = {k: np.repeat(np.asarray(v)[None], 200, axis=0) for k, v in obs.items()}
     torch.manual_seed(0)
