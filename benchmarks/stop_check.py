@@ -24,6 +24,7 @@ import sb3_infonav  # noqa: F401  (env ids)
 from sb3_infonav import InfoNavA2C
 from sb3_infonav.policies import mask_unlikely_stop
 from sb3_infonav.scenes.scene_graph import STOP
+from sb3_infonav.validation import check_stop_threshold
 
 
 def main() -> None:
@@ -37,8 +38,10 @@ def main() -> None:
     p.add_argument("--stop-threshold", type=float, default=0.0, help="sample stop only at probability >= this")
     p.add_argument("--out", default=None)
     args = p.parse_args()
-    if not 0.0 <= args.stop_threshold < 1.0:
-        raise SystemExit(f"--stop-threshold must be in [0, 1), got {args.stop_threshold}")
+    try:
+        check_stop_threshold(args.stop_threshold, "--stop-threshold")
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
     model = InfoNavA2C.load(args.model, device="cpu")
     # a loaded policy is in training mode: state dropout would hide part of every state, as predict() never does
     model.policy.set_training_mode(False)
@@ -47,7 +50,6 @@ def main() -> None:
     th.manual_seed(args.seed)
     groups = {"goal": [], "goal object in front, not a goal": [], "other": []}
     stops = {k: 0 for k in groups}
-    successes = 0
     ends = {"success": 0, "wrong stop": 0, "step limit, a goal state passed": 0, "step limit, no goal state reached": 0}
     best_p_stop_passed: list[float] = []  # the highest stop probability at a goal state, per step-limit episode
     for episode in range(args.episodes):
@@ -74,7 +76,6 @@ def main() -> None:
             if group == "goal":
                 at_goal.append(float(probs[STOP]))
             done = terminated or truncated
-        successes += bool(info["is_success"])
         if info["is_success"]:
             ends["success"] += 1
         elif terminated:
@@ -88,7 +89,7 @@ def main() -> None:
         "command": f"python benchmarks/stop_check.py {args.model} --split {args.split} --targets {args.targets} "
         f"--episodes {args.episodes} --seed {args.seed}"
         + (f" --stop-threshold {args.stop_threshold:g}" if args.stop_threshold else ""),
-        "success_rate": successes / args.episodes,
+        "success_rate": ends["success"] / args.episodes,
         "ends": {k: round(v / args.episodes, 4) for k, v in ends.items()},
         "median_best_p_stop_at_a_passed_goal": round(float(np.median(best_p_stop_passed)), 4) if best_p_stop_passed else None,
         "states": {

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sb3_infonav.validation import check_stop_threshold
+
 KEYS = ("sr", "spl", "end_wrong_stop", "end_wrong_stop_near", "end_step_limit")
 
 
@@ -66,8 +68,11 @@ def main() -> None:
     p.add_argument("--lanes", type=int, default=2, help="evaluations at once, one torch thread each")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
-    if any(not 0.0 <= t < 1.0 for t in args.taus):
-        raise SystemExit(f"--taus must lie in [0, 1), got {args.taus}")
+    try:
+        for tau in args.taus:
+            check_stop_threshold(tau, "--taus")
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
     models = [parse_model(m) for m in args.models]
     jobs = [(m, t, tau) for tau in args.taus for m in models for t in args.targets]
 

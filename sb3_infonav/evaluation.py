@@ -27,7 +27,7 @@ from sb3_infonav.metrics import DEFAULT_MEASURES, EpisodeRecorder, EpisodeResult
 from sb3_infonav.scenes.oracle import SceneOracle
 from sb3_infonav.scenes.scene_graph import ACTIONS, IMAGE_GOAL, STOP, SceneGraph
 from sb3_infonav.scenes.tasks import NavTask, task_from_entry
-from sb3_infonav.validation import check_observation
+from sb3_infonav.validation import check_observation, check_stop_threshold
 
 #: JSON schema tag of the file written by ``sb3-infonav evaluate``.
 SCHEMA = "sb3-infonav/evaluation/v1"
@@ -207,9 +207,7 @@ class ModelPolicy(EvalPolicy):
         self, model: Any, deterministic: bool = False, label: str = "model", seed: int = 0, stop_threshold: float = 0.0
     ) -> None:
         self.model, self.deterministic, self.label, self.seed = model, deterministic, label, int(seed)
-        self.stop_threshold = float(stop_threshold)
-        if not 0.0 <= self.stop_threshold < 1.0:
-            raise ValueError(f"stop_threshold must be in [0, 1), got {stop_threshold!r}")
+        self.stop_threshold = check_stop_threshold(stop_threshold)
         if self.stop_threshold > 0.0:
             if deterministic:
                 raise ValueError("stop_threshold applies to sampled actions; it has no meaning with deterministic=True")

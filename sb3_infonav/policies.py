@@ -26,7 +26,7 @@ from torch import nn
 
 from sb3_infonav.scenes.scene_graph import STOP
 from sb3_infonav.torch_layers import Imagination, ImaginationModule, InfoNavExtractor, TargetDrivenModule
-from sb3_infonav.validation import check_observation
+from sb3_infonav.validation import check_observation, check_stop_threshold
 
 # policy kwargs of the Table I rows that change the network (the others change loss weights, see infonav_a2c.TABLE_I)
 ABLATIONS: dict[str, dict[str, Any]] = {
@@ -118,9 +118,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
 
     @stop_threshold.setter
     def stop_threshold(self, value: float) -> None:
-        if not 0.0 <= float(value) < 1.0:
-            raise ValueError(f"stop_threshold must be in [0, 1), got {value!r}")
-        self._stop_threshold = float(value)
+        self._stop_threshold = check_stop_threshold(value)
 
     def _select_actions(self, distribution: Any, deterministic: bool) -> th.Tensor:
         if deterministic or self._stop_threshold <= 0.0:

@@ -228,6 +228,13 @@ def check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any], source: str) ->
 
 
 # ---------------------------------------------------------------------------------------------- observations
+def check_stop_threshold(value: Any, name: str = "stop_threshold") -> float:
+    """``value`` as a float in [0, 1), the probability stop must reach to be sampled; else ValueError naming ``name``."""
+    if not 0.0 <= float(value) < 1.0:
+        raise ValueError(f"{name} must be in [0, 1), got {value!r}")
+    return float(value)
+
+
 def check_observation(observation: Any, observation_space: spaces.Space) -> None:
     """Raise ValueError (keys, shapes, values) or TypeError (dtypes) unless ``observation`` fits a policy's space.
 

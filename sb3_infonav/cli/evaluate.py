@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_infonav.evaluation import ALGOS, SCHEMA
+from sb3_infonav.validation import check_stop_threshold
 
 DEFAULT_ENV = "InfoNav/SynthHouse-v0"
 DEFAULT_EPISODES = 100
@@ -191,8 +192,10 @@ def run(args: argparse.Namespace) -> int:
         raise _fail(f"--episodes must be at least 1, got {args.episodes}")
     if args.video < 0 or args.maps < 0:
         raise _fail("--video and --maps must not be negative")
-    if not 0.0 <= args.stop_threshold < 1.0:
-        raise _fail(f"--stop-threshold must be in [0, 1), got {args.stop_threshold}")
+    try:
+        check_stop_threshold(args.stop_threshold, "--stop-threshold")
+    except ValueError as e:
+        raise _fail(str(e)) from None
     if args.stop_threshold > 0.0 and (args.deterministic or policy_name != "model"):
         raise _fail(
             "--stop-threshold applies to a model's sampled actions; drop it with --deterministic or --policy oracle|random"
