@@ -15,6 +15,10 @@ Two spreads answer two questions. The paired t over seeds (n - 1 degrees of free
 would survive another training seed. The bootstrap resamples seeds, then the tasks of each seed (one draw of
 task indices for both models, as they ran the same tasks), so its interval holds the spread of training and of
 the finite test list together. With few seeds both are wide.
+
+``--metrics`` may name several evaluations of each record, such as the same runs evaluated with other sampling
+seeds (``sb3-infonav evaluate --seed S``): each task's value is then its mean over them (all must run the same
+tasks), which narrows the spread that sampling the actions adds to each run's score.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import json
 import math
 import shlex
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -97,21 +102,42 @@ def bootstrap_interval(
     return float(lo), float(hi)
 
 
+def load_evaluations(directory: Path, targets: str, metrics_files: Sequence[str]) -> list[dict[str, Any]]:
+    """The evaluations of one record named by ``metrics_files``, refused unless they ran the same tasks."""
+    docs = [load_record(directory, targets, f) for f in metrics_files]
+    for f, doc in zip(metrics_files[1:], docs[1:]):
+        check_same_tasks(docs[0], doc, f"{directory}: {metrics_files[0]} and {f}, {targets} targets")
+    return docs
+
+
+def mean_episode_values(docs: list[dict[str, Any]], metric: str) -> np.ndarray:
+    """Per task, the metric's mean over several evaluations of one run (the same tasks in the same order)."""
+    return np.mean([episode_values(d, metric) for d in docs], axis=0)
+
+
 def compare(
-    a_dirs: list[Path], b_dirs: list[Path], seeds: list[int], n_resamples: int = 10000, metrics_file: str = METRICS_FILE
+    a_dirs: list[Path],
+    b_dirs: list[Path],
+    seeds: list[int],
+    n_resamples: int = 10000,
+    metrics_file: str | Sequence[str] = METRICS_FILE,
 ) -> dict[str, Any]:
     """Per target split and metric: each seed's values and margin (points), their mean and std, the paired t and p,
-    and the bootstrap interval; and the best validation SR of each run from ``train_summary.json`` when present."""
+    and the bootstrap interval; and the best validation SR of each run from ``train_summary.json`` when present.
+
+    :param metrics_file: the evaluation file of each record, or several (each task's value is their mean)
+    """
     if len(a_dirs) != len(b_dirs) or len(a_dirs) != len(seeds):
         raise ValueError("one directory of each model per seed")
-    out: dict[str, Any] = {"seeds": seeds, "a": [str(d) for d in a_dirs], "b": [str(d) for d in b_dirs]}
+    files = [metrics_file] if isinstance(metrics_file, str) else list(metrics_file)
+    out: dict[str, Any] = {"seeds": seeds, "a": [str(d) for d in a_dirs], "b": [str(d) for d in b_dirs], "metrics": files}
     for targets in TARGETS:
-        docs = [(load_record(x, targets, metrics_file), load_record(y, targets, metrics_file)) for x, y in zip(a_dirs, b_dirs)]
+        docs = [(load_evaluations(x, targets, files), load_evaluations(y, targets, files)) for x, y in zip(a_dirs, b_dirs)]
         for (da, db), x, y in zip(docs, a_dirs, b_dirs):
-            check_same_tasks(da, db, f"{x} and {y}, {targets} targets")
+            check_same_tasks(da[0], db[0], f"{x} and {y}, {targets} targets")
         for metric in METRICS:
-            va = [episode_values(da, metric) for da, _ in docs]
-            vb = [episode_values(db, metric) for _, db in docs]
+            va = [mean_episode_values(da, metric) for da, _ in docs]
+            vb = [mean_episode_values(db, metric) for _, db in docs]
             per_a = np.array([100 * v.mean() for v in va])
             per_b = np.array([100 * v.mean() for v in vb])
             diffs = per_a - per_b
@@ -187,8 +213,10 @@ def main() -> None:
     p.add_argument("--resamples", type=int, default=10000)
     p.add_argument(
         "--metrics",
-        default=METRICS_FILE,
-        help="the evaluation file of each record, {targets} standing for known|novel (default %(default)s)",
+        nargs="+",
+        default=[METRICS_FILE],
+        help="the evaluation file of each record, {targets} standing for known|novel (default %(default)s); several: "
+        "each task's value is their mean",
     )
     p.add_argument("--json", type=Path, default=None, help="also write the comparison to this file")
     args = p.parse_args()
@@ -199,8 +227,9 @@ def main() -> None:
         name, pattern = spec.split("=", 1)
         sides.append((name, [Path(pattern.format(seed=s)) for s in args.seeds]))
     (name_a, dirs_a), (name_b, dirs_b) = sides
-    if "{targets}" not in args.metrics:
-        raise SystemExit(f"--metrics must contain {{targets}}, got {args.metrics!r}")
+    for pattern in args.metrics:
+        if "{targets}" not in pattern:
+            raise SystemExit(f"--metrics must contain {{targets}}, got {pattern!r}")
     result = compare(dirs_a, dirs_b, args.seeds, args.resamples, args.metrics)
     result["names"] = [name_a, name_b]
     print(markdown(result, name_a, name_b))

@@ -111,3 +111,35 @@ def test_another_evaluation_of_the_same_runs_is_read_by_its_file_name(tmp_path):
         capture_output=True, text=True,
     )  # fmt: skip
     assert proc.returncode != 0 and "must contain {targets}" in proc.stderr
+
+
+def _evaluation(directory: Path, name: str, successes: dict[str, list[int]], tasks_offset: int = 0) -> None:
+    for t, xs in successes.items():
+        episodes = [
+            {"task": {"scene": "SynthHouse11", "start": i + tasks_offset}, "success": bool(x), "spl": 0.5 * x}
+            for i, x in enumerate(xs)
+        ]
+        (directory / f"test_{t}_{name}_metrics.json").write_text(json.dumps({"episodes": episodes}))
+
+
+def test_several_evaluations_of_each_run_are_averaged_task_by_task(tmp_path):
+    a = _record(tmp_path / "a0", {"known": [1, 0, 0, 0], "novel": [1, 1, 0, 0]}, 0.5)
+    b = _record(tmp_path / "b0", {"known": [0, 0, 0, 0], "novel": [1, 1, 0, 0]}, 0.5)
+    _evaluation(a, "seed1", {"known": [1, 1, 1, 0], "novel": [1, 1, 0, 0]})
+    _evaluation(b, "seed1", {"known": [0, 0, 0, 0], "novel": [1, 1, 1, 1]})
+    module = _module()
+    files = ["test_{targets}_metrics.json", "test_{targets}_seed1_metrics.json"]
+    result = module.compare([a], [b], [0], 100, files)
+    assert result["known_sr"]["mean_a"] == pytest.approx(50.0)  # (25 + 75) / 2
+    assert result["novel_sr"]["mean_margin"] == pytest.approx(-25.0)  # 50 against (50 + 100) / 2
+    assert result["metrics"] == files
+    _evaluation(a, "seed2", {"known": [1, 0, 0, 0], "novel": [1, 1, 0, 0]}, tasks_offset=1)
+    _evaluation(b, "seed2", {"known": [1, 0, 0, 0], "novel": [1, 1, 0, 0]}, tasks_offset=1)
+    with pytest.raises(ValueError, match="test_{targets}_seed2_metrics.json, known targets: episode 0 ran task"):
+        module.compare([a], [b], [0], 100, [files[0], "test_{targets}_seed2_metrics.json"])
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPT), "--a", f"A={tmp_path}/a{{seed}}", "--b", f"B={tmp_path}/b{{seed}}", "--seeds", "0",
+         "--resamples", "100", "--metrics", *files],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert "| known | SR | 50.0 | 0.0 |" in proc.stdout
