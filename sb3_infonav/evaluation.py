@@ -27,7 +27,7 @@ from sb3_infonav.metrics import DEFAULT_MEASURES, EpisodeRecorder, EpisodeResult
 from sb3_infonav.scenes.oracle import SceneOracle
 from sb3_infonav.scenes.scene_graph import ACTIONS, IMAGE_GOAL, STOP, SceneGraph
 from sb3_infonav.scenes.tasks import NavTask, task_from_entry
-from sb3_infonav.validation import check_observation, check_stop_threshold
+from sb3_infonav.validation import check_move_temperature, check_observation, check_stop_threshold
 
 #: JSON schema tag of the file written by ``sb3-infonav evaluate``.
 SCHEMA = "sb3-infonav/evaluation/v1"
@@ -201,18 +201,33 @@ class ModelPolicy(EvalPolicy):
         actions keep their ratios); 0 samples the policy as it is, as the paper does. A decoding rule for
         deployment, to be chosen on validation houses: a stop ends the episode, so a stop drawn at a small
         probability far from the goal costs the whole episode.
+    :param move_temperature: sample the movement actions at this temperature (their probabilities raised to 1/T
+        within their total, stop's probability kept, after ``stop_threshold``); 1 samples them as the policy gives
+        them. Above 1 the search wanders more and loops less. Another decoding rule to choose on validation houses.
     """
 
     def __init__(
-        self, model: Any, deterministic: bool = False, label: str = "model", seed: int = 0, stop_threshold: float = 0.0
+        self,
+        model: Any,
+        deterministic: bool = False,
+        label: str = "model",
+        seed: int = 0,
+        stop_threshold: float = 0.0,
+        move_temperature: float = 1.0,
     ) -> None:
         self.model, self.deterministic, self.label, self.seed = model, deterministic, label, int(seed)
         self.stop_threshold = check_stop_threshold(stop_threshold)
-        if self.stop_threshold > 0.0:
+        self.move_temperature = check_move_temperature(move_temperature)
+        for name, value, default in (
+            ("stop_threshold", self.stop_threshold, 0.0),
+            ("move_temperature", self.move_temperature, 1.0),
+        ):
+            if value == default:
+                continue
             if deterministic:
-                raise ValueError("stop_threshold applies to sampled actions; it has no meaning with deterministic=True")
+                raise ValueError(f"{name} applies to sampled actions; it has no meaning with deterministic=True")
             if getattr(model.policy, "lstm_actor", None) is not None:
-                raise ValueError("stop_threshold needs a feed-forward policy; a recurrent one keeps its state in predict()")
+                raise ValueError(f"{name} needs a feed-forward policy; a recurrent one keeps its state in predict()")
         self._state: Any = None
         self._rng_states: dict[int, Any] = {}
 
@@ -235,15 +250,16 @@ class ModelPolicy(EvalPolicy):
             self._rng_states[env_index] = (torch.get_rng_state(), [torch.cuda.get_rng_state(d) for d in self._cuda()])
 
     def _predict_one(self, obs: Any, state: Any, episode_start: np.ndarray) -> tuple[np.ndarray, Any]:
-        if self.stop_threshold > 0.0:
-            return self._sample_with_stop_threshold(obs), state
+        if self.stop_threshold > 0.0 or self.move_temperature != 1.0:
+            return self._sample_decoded(obs), state
         # non-recurrent policies ignore state and episode_start and hand the state back unchanged
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=self.deterministic)
 
-    def _sample_with_stop_threshold(self, obs: Any) -> np.ndarray:
+    def _sample_decoded(self, obs: Any) -> np.ndarray:
+        """An action drawn from the policy's probabilities under the decoding rules (stop threshold, temperature)."""
         import torch
 
-        from sb3_infonav.policies import mask_unlikely_stop
+        from sb3_infonav.policies import mask_unlikely_stop, temper_moves
 
         policy = self.model.policy
         policy.set_training_mode(False)
@@ -252,7 +268,8 @@ class ModelPolicy(EvalPolicy):
         with torch.no_grad():
             # z is sampled inside, as in predict(deterministic=False)
             probs = policy.get_distribution(obs_tensor).distribution.probs
-            return torch.multinomial(mask_unlikely_stop(probs, self.stop_threshold), 1)[:, 0].cpu().numpy()
+            probs = temper_moves(mask_unlikely_stop(probs, self.stop_threshold), self.move_temperature)
+            return torch.multinomial(probs, 1)[:, 0].cpu().numpy()
 
     def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:
         import torch

@@ -94,6 +94,18 @@ def _fused_adam_kwargs(
     return {**optimizer_kwargs, "fused": True}
 
 
+def temper_moves(probs: th.Tensor, temperature: float) -> th.Tensor:
+    """Action probabilities (batch, 7) with the movement actions' distribution flattened at ``temperature``: each
+    raised to 1/T, then rescaled to the movements' total, so that stop keeps its probability (T 1: unchanged)."""
+    if temperature == 1.0:
+        return probs
+    is_stop = th.arange(probs.shape[-1], device=probs.device) == STOP
+    moves = probs.masked_fill(is_stop, 0.0)
+    tempered = moves.pow(1.0 / temperature)
+    tempered = tempered * (moves.sum(-1, keepdim=True) / tempered.sum(-1, keepdim=True).clamp_min(1e-30))
+    return th.where(is_stop, probs, tempered)
+
+
 def mask_unlikely_stop(probs: th.Tensor, threshold: float) -> th.Tensor:
     """Action probabilities (batch, 7) with stop set to 0 in the rows that give it less than ``threshold``; the other
     actions keep their ratios (sampling renormalizes)."""

@@ -10,6 +10,7 @@ import base64
 import difflib
 import inspect
 import json
+import math
 import os
 import pickletools
 import zipfile
@@ -232,6 +233,13 @@ def check_stop_threshold(value: Any, name: str = "stop_threshold") -> float:
     """``value`` as a float in [0, 1), the probability stop must reach to be sampled; else ValueError naming ``name``."""
     if not 0.0 <= float(value) < 1.0:
         raise ValueError(f"{name} must be in [0, 1), got {value!r}")
+    return float(value)
+
+
+def check_move_temperature(value: Any, name: str = "move_temperature") -> float:
+    """``value`` as a finite float > 0, the temperature of the movement actions; else ValueError naming ``name``."""
+    if not (math.isfinite(float(value)) and float(value) > 0.0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     return float(value)
 
 

@@ -680,6 +680,57 @@ def test_stop_threshold_errors_name_the_conflict(tiny_model, task_file, tmp_path
     assert doc["config"]["stop_threshold"] == 0.3
 
 
+def test_temper_moves_flattens_the_movements_and_keeps_stop():
+    import torch
+
+    from sb3_infonav.policies import temper_moves
+
+    assert STOP == 6  # stop is the last column below
+    probs = torch.tensor([[0.5, 0.2, 0.1, 0.1, 0.05, 0.05, 0.0], [0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.7]])
+    assert torch.equal(temper_moves(probs, 1.0), probs)
+    for t in (0.5, 2.0, 1e6):
+        out = temper_moves(probs, t)
+        assert torch.allclose(out[:, STOP], probs[:, STOP]) and torch.allclose(out.sum(1), torch.ones(2))
+        moves = [a for a in range(7) if a != STOP]
+        expected = probs[0, moves].pow(1 / t)
+        expected = expected / expected.sum() * probs[0, moves].sum()
+        assert torch.allclose(out[0, moves], expected, atol=1e-6)
+    flat = temper_moves(probs, 1e6)[0, [a for a in range(7) if a != STOP]]
+    assert torch.allclose(flat, flat[0].expand_as(flat), atol=1e-4)  # a very high temperature: uniform movements
+
+
+def test_move_temperature_errors_and_record(tiny_model, task_file, tmp_path):
+    from stable_baselines3 import A2C
+
+    model = A2C.load(tiny_model, device="cpu")
+    for bad in (0.0, -1.0, float("inf")):
+        with pytest.raises(ValueError, match="move_temperature must be a finite number > 0"):
+            ModelPolicy(model, move_temperature=bad)
+    with pytest.raises(ValueError, match="move_temperature applies to sampled actions"):
+        ModelPolicy(model, deterministic=True, move_temperature=2.0)
+    argv = ["evaluate", "--env", ENV, "--targets", "all", "--tasks", str(task_file), "--maps", "0"]
+    for extra, words in (
+        ([str(tiny_model), "--move-temperature", "0"], "--move-temperature must be a finite number > 0, got 0.0"),
+        ([str(tiny_model), "--move-temperature", "2", "--deterministic"], "--deterministic"),
+        (["--policy", "random", "--move-temperature", "2"], "--policy oracle|random"),
+    ):
+        with pytest.raises(SystemExit) as e:
+            main([*argv, "--out", str(tmp_path / "bad"), *extra])
+        assert words in str(e.value)
+    runs = {}
+    for t in (1.0, 50.0):
+        out = tmp_path / f"t{t:g}"
+        assert (
+            main([*argv, str(tiny_model), "--move-temperature", f"{t:g}", "--stop-threshold", "0.5", "--out", str(out)]) == 0
+        )
+        runs[t] = json.loads((out / "metrics.json").read_text())
+        assert runs[t]["config"]["move_temperature"] == t
+    # the same seeds and stop rule; only the movements' temperature differs, and it changes the walks
+    assert [e["task"] for e in runs[1.0]["episodes"]] == [e["task"] for e in runs[50.0]["episodes"]]
+    assert any(a["path_length"] != b["path_length"] or a["collisions"] != b["collisions"]
+               for a, b in zip(runs[1.0]["episodes"], runs[50.0]["episodes"]))  # fmt: skip
+
+
 @pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
 def test_policy_stop_threshold_acts_in_predict_only(tasks, policy):
     """InfoNav and TD-A3C policies take the same rule in predict(); rollouts and the argmax are left alone."""

@@ -12,8 +12,8 @@ Writes under ``--out``:
 
     {"schema": "sb3-infonav/evaluation/v1",
      "label": <model file name without .zip> | "oracle" | "random",
-     "config": {"env_id", "split", "targets", "policy", "model", "algo", "deterministic", "stop_threshold", "seed",
-                "n_envs", "n_tasks", "tasks_file", "env_kwargs", "bin_width"},
+     "config": {"env_id", "split", "targets", "policy", "model", "algo", "deterministic", "stop_threshold",
+                "move_temperature", "seed", "n_envs", "n_tasks", "tasks_file", "env_kwargs", "bin_width"},
      "summary": {"n_episodes", "sr", "spl", "n_long", "sr_long", "spl_long", "p", "cr",
                  "mean_path_length", "mean_shortest_path_length", "mean_collisions",
                  "mean_geodesic_distance", "mean_distance_to_goal", "mean_return",
@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_infonav.evaluation import ALGOS, SCHEMA
-from sb3_infonav.validation import check_stop_threshold
+from sb3_infonav.validation import check_move_temperature, check_stop_threshold
 
 DEFAULT_ENV = "InfoNav/SynthHouse-v0"
 DEFAULT_EPISODES = 100
@@ -93,6 +93,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         metavar="TAU",
         help="sample stop only where the policy gives it probability >= TAU (default 0: the policy as it is, as the "
         "paper samples); a decoding rule to choose on --split val",
+    )
+    p.add_argument(
+        "--move-temperature",
+        type=float,
+        default=1.0,
+        metavar="T",
+        help="sample the movement actions at temperature T (their probabilities raised to 1/T, stop's kept; default "
+        "1: as the policy gives them); above 1 the search loops less. A decoding rule to choose on --split val",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of task sampling, of the random policy and of torch")
     p.add_argument("--device", default="auto", help="torch device of the model (default auto)")
@@ -196,10 +204,16 @@ def run(args: argparse.Namespace) -> int:
         check_stop_threshold(args.stop_threshold, "--stop-threshold")
     except ValueError as e:
         raise _fail(str(e)) from None
-    if args.stop_threshold > 0.0 and (args.deterministic or policy_name != "model"):
-        raise _fail(
-            "--stop-threshold applies to a model's sampled actions; drop it with --deterministic or --policy oracle|random"
-        )
+    try:
+        check_move_temperature(args.move_temperature, "--move-temperature")
+    except ValueError as e:
+        raise _fail(str(e)) from None
+    for flag, changed in (
+        ("--stop-threshold", args.stop_threshold > 0.0),
+        ("--move-temperature", args.move_temperature != 1.0),
+    ):
+        if changed and (args.deterministic or policy_name != "model"):
+            raise _fail(f"{flag} applies to a model's sampled actions; drop it with --deterministic or --policy oracle|random")
     try:
         extra = json.loads(args.env_kwargs) if args.env_kwargs else {}
     except json.JSONDecodeError as e:
@@ -262,6 +276,7 @@ def run(args: argparse.Namespace) -> int:
         "algo": ev.resolve_algo(args.model, args.algo) if args.model else None,
         "deterministic": bool(args.deterministic),
         "stop_threshold": args.stop_threshold,
+        "move_temperature": args.move_temperature,
         "seed": args.seed,
         "n_envs": args.n_envs,
         "n_tasks": len(tasks),
@@ -277,7 +292,12 @@ def run(args: argparse.Namespace) -> int:
             return ev.RandomPolicy(args.seed)
         label = Path(args.model).name.removesuffix(".zip")
         return ev.ModelPolicy(
-            model, deterministic=args.deterministic, label=label, seed=args.seed, stop_threshold=args.stop_threshold
+            model,
+            deterministic=args.deterministic,
+            label=label,
+            seed=args.seed,
+            stop_threshold=args.stop_threshold,
+            move_temperature=args.move_temperature,
         )
 
     names = [policy_name] + ([n for n in ("oracle", "random") if n != policy_name] if args.baselines else [])
