@@ -11,6 +11,9 @@ Each model is ``GROUP/NAME=MODEL.zip``; a group's row is the mean over its model
 ``sb3-infonav evaluate MODEL --split S --targets T --seed 0 --stop-threshold TAU`` in ``--lanes`` processes of one
 torch thread each, into ``ROOT/NAME/S_T_TAU/``. A stop ends the episode, so a stop sampled at a small probability
 far from the goal costs the whole episode; the threshold trades those for more episodes that run to the step limit.
+
+``--move-temperature T`` adds ``--move-temperature T`` to every evaluation (into ``ROOT/NAME/S_T_TAU_T{T}/``): the
+movement actions sampled at temperature T, stop's probability kept, so that the search loops less.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_infonav.validation import check_stop_threshold
+from sb3_infonav.validation import check_move_temperature, check_stop_threshold
 
 KEYS = ("sr", "spl", "end_wrong_stop", "end_wrong_stop_near", "end_step_limit")
 
@@ -41,16 +44,18 @@ def parse_model(spec: str) -> tuple[str, str, Path]:
     return group, name, Path(path)
 
 
-def out_dir(root: Path, name: str, split: str, targets: str, tau: float) -> Path:
-    return root / name / f"{split}_{targets}_{tau:g}"
+def out_dir(root: Path, name: str, split: str, targets: str, tau: float, temperature: float = 1.0) -> Path:
+    return root / name / (f"{split}_{targets}_{tau:g}" + (f"_T{temperature:g}" if temperature != 1.0 else ""))
 
 
-def run_one(model: Path, out: Path, split: str, targets: str, tau: float) -> Path:
+def run_one(model: Path, out: Path, split: str, targets: str, tau: float, temperature: float = 1.0) -> Path:
     metrics = out / "metrics.json"
     if metrics.is_file():
         return metrics
     cmd = ["sb3-infonav", "evaluate", str(model), "--split", split, "--targets", targets, "--seed", "0"]
     cmd += ["--maps", "0", "--stop-threshold", f"{tau:g}", "--out", str(out)]
+    if temperature != 1.0:
+        cmd += ["--move-temperature", f"{temperature:g}"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     done = subprocess.run(cmd, env=env, capture_output=True, text=True)
     if done.returncode != 0:
@@ -66,11 +71,13 @@ def main() -> None:
     p.add_argument("--targets", nargs="+", default=["known", "novel"])
     p.add_argument("--root", type=Path, default=Path("runs/stopgrid"))
     p.add_argument("--lanes", type=int, default=2, help="evaluations at once, one torch thread each")
+    p.add_argument("--move-temperature", type=float, default=1.0, help="of the movement actions, in every evaluation")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     try:
         for tau in args.taus:
             check_stop_threshold(tau, "--taus")
+        check_move_temperature(args.move_temperature, "--move-temperature")
     except ValueError as e:
         raise SystemExit(str(e)) from None
     models = [parse_model(m) for m in args.models]
@@ -78,7 +85,8 @@ def main() -> None:
 
     def run(job: tuple[tuple[str, str, Path], str, float]) -> Path:
         (_, name, path), targets, tau = job
-        return run_one(path, out_dir(args.root, name, args.split, targets, tau), args.split, targets, tau)
+        out = out_dir(args.root, name, args.split, targets, tau, args.move_temperature)
+        return run_one(path, out, args.split, targets, tau, args.move_temperature)
 
     with ThreadPoolExecutor(max(1, args.lanes)) as pool:
         files = list(pool.map(run, jobs))
@@ -110,6 +118,7 @@ def main() -> None:
             "split": args.split,
             "targets": args.targets,
             "taus": args.taus,
+            "move_temperature": args.move_temperature,
             "groups": groups,
             "models": per_model,
             "command": "python " + shlex.join(["benchmarks/stop_threshold.py", *sys.argv[1:]]),

@@ -48,3 +48,18 @@ def test_refuses_a_malformed_model_and_a_missing_file(tmp_path):
             text=True,
         )
         assert done.returncode != 0 and words in done.stderr
+
+
+def test_a_move_temperature_reads_its_own_evaluations(tmp_path):
+    for suffix, sr in (("", 0.2), ("_T1.5", 0.4)):
+        _metrics(tmp_path / "grid" / "a" / f"val_known_0.8{suffix}", sr)
+    (tmp_path / "a.zip").write_bytes(b"")
+    cmd = [sys.executable, str(SCRIPT), "--taus", "0.8", "--targets", "known", "--root", str(tmp_path / "grid")]
+    cmd += ["--models", f"G/a={tmp_path / 'a'}.zip", "--json", str(tmp_path / "t.json")]
+    for extra, sr in (([], 0.2), (["--move-temperature", "1.5"], 0.4)):
+        subprocess.run([*cmd, *extra], capture_output=True, text=True, check=True)
+        doc = json.loads((tmp_path / "t.json").read_text())
+        assert doc["models"]["a"]["0.8"]["known"]["sr"] == sr
+    assert doc["move_temperature"] == 1.5
+    done = subprocess.run([*cmd, "--move-temperature", "0"], capture_output=True, text=True)
+    assert done.returncode != 0 and "--move-temperature must be a finite number > 0" in done.stderr
