@@ -13,7 +13,7 @@ torch thread each, into ``ROOT/NAME/S_T_TAU/``. A stop ends the episode, so a st
 far from the goal costs the whole episode; the threshold trades those for more episodes that run to the step limit.
 
 ``--move-temperature T`` adds ``--move-temperature T`` to every evaluation (into ``ROOT/NAME/S_T_TAU_T{T}/``): the
-movement actions sampled at temperature T, stop's probability kept, so that the search loops less.
+movement actions sampled at temperature T, stop's probability kept.
 """
 
 from __future__ import annotations

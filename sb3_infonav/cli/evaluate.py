@@ -100,7 +100,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=1.0,
         metavar="T",
         help="sample the movement actions at temperature T (their probabilities raised to 1/T, stop's kept; default "
-        "1: as the policy gives them); above 1 the search loops less. A decoding rule to choose on --split val",
+        "1: as the policy gives them); above 1 fewer episodes run to the step limit. A decoding rule to choose on --split val",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of task sampling, of the random policy and of torch")
     p.add_argument("--device", default="auto", help="torch device of the model (default auto)")
