@@ -260,7 +260,7 @@ class ModelPolicy(EvalPolicy):
         """An action drawn from the policy's probabilities under the decoding rules (stop threshold, temperature)."""
         import torch
 
-        from sb3_infonav.policies import mask_unlikely_stop, temper_moves
+        from sb3_infonav.policies import decode
 
         policy = self.model.policy
         policy.set_training_mode(False)
@@ -269,7 +269,7 @@ class ModelPolicy(EvalPolicy):
         with torch.no_grad():
             # z is sampled inside, as in predict(deterministic=False)
             probs = policy.get_distribution(obs_tensor).distribution.probs
-            probs = temper_moves(mask_unlikely_stop(probs, self.stop_threshold), self.move_temperature)
+            probs = decode(probs, self.stop_threshold, self.move_temperature)
             return torch.multinomial(probs, 1)[:, 0].cpu().numpy()
 
     def act(self, obs: Any, vec_env: Any, episode_starts: np.ndarray) -> np.ndarray:

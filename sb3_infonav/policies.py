@@ -113,6 +113,12 @@ def mask_unlikely_stop(probs: th.Tensor, threshold: float) -> th.Tensor:
     return probs.masked_fill(is_stop & (probs[:, STOP : STOP + 1] < threshold), 0.0)
 
 
+def decode(probs: th.Tensor, stop_threshold: float = 0.0, move_temperature: float = 1.0) -> th.Tensor:
+    """The deployment decoding rules on action probabilities (batch, 7): stop masked below ``stop_threshold``
+    (:func:`mask_unlikely_stop`), then the movements at ``move_temperature`` (:func:`temper_moves`); unnormalized."""
+    return temper_moves(mask_unlikely_stop(probs, stop_threshold), move_temperature)
+
+
 class _SharedEncoderPolicy(ActorCriticPolicy):
     """An actor-critic over one :class:`InfoNavExtractor`, shared by the actor and the critic (encode once).
 
@@ -135,7 +141,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
     def _select_actions(self, distribution: Any, deterministic: bool) -> th.Tensor:
         if deterministic or self._stop_threshold <= 0.0:
             return distribution.get_actions(deterministic=deterministic)
-        return th.multinomial(mask_unlikely_stop(distribution.distribution.probs, self._stop_threshold), 1)[:, 0]
+        return th.multinomial(decode(distribution.distribution.probs, self._stop_threshold), 1)[:, 0]
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self._select_actions(self.get_distribution(observation), deterministic)

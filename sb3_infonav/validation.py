@@ -228,7 +228,7 @@ def check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any], source: str) ->
             raise ValueError(f"{source}: env kwarg {key!r}{hint} is not one that {env_id} takes; it takes {sorted(takes)}")
 
 
-# ---------------------------------------------------------------------------------------------- observations
+# ---------------------------------------------------------------------------------------------- decoding rules
 def check_stop_threshold(value: Any, name: str = "stop_threshold") -> float:
     """``value`` as a float in [0, 1), the probability stop must reach to be sampled; else ValueError naming ``name``."""
     if not 0.0 <= float(value) < 1.0:
@@ -243,6 +243,7 @@ def check_move_temperature(value: Any, name: str = "move_temperature") -> float:
     return float(value)
 
 
+# ---------------------------------------------------------------------------------------------- observations
 def check_observation(observation: Any, observation_space: spaces.Space) -> None:
     """Raise ValueError (keys, shapes, values) or TypeError (dtypes) unless ``observation`` fits a policy's space.
 
