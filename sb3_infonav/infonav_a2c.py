@@ -337,8 +337,12 @@ class InfoNavA2C(A2C):
         episode_start: Any = None,
         deterministic: bool = False,
     ) -> tuple[Any, tuple[Any, ...] | None]:
-        """:meth:`BaseAlgorithm.predict`, with the averaged parameters when ``ema_decay`` is set."""
-        policy = self.policy if self.ema_policy is None else self.ema_policy
+        """:meth:`BaseAlgorithm.predict`, with the averaged parameters when ``ema_decay`` is set (and the decoding rules
+        set on ``model.policy``: its ``stop_threshold`` and ``move_temperature``)."""
+        policy = self.policy
+        if self.ema_policy is not None:
+            policy = self.ema_policy
+            policy.stop_threshold, policy.move_temperature = self.policy.stop_threshold, self.policy.move_temperature
         return policy.predict(observation, state, episode_start, deterministic)
 
     def _setup_ema(self) -> None:

@@ -26,7 +26,7 @@ from torch import nn
 
 from sb3_infonav.scenes.scene_graph import STOP
 from sb3_infonav.torch_layers import Imagination, ImaginationModule, InfoNavExtractor, TargetDrivenModule
-from sb3_infonav.validation import check_observation, check_stop_threshold
+from sb3_infonav.validation import check_move_temperature, check_observation, check_stop_threshold
 
 # policy kwargs of the Table I rows that change the network (the others change loss weights, see infonav_a2c.TABLE_I)
 ABLATIONS: dict[str, dict[str, Any]] = {
@@ -123,12 +123,15 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
     """An actor-critic over one :class:`InfoNavExtractor`, shared by the actor and the critic (encode once).
 
     ``policy.stop_threshold = tau`` makes ``predict`` (sampled actions only) draw stop only where the policy gives it
-    at least tau; rollouts and the loss are not affected. It is a decoding rule for deployment, not saved with the
-    model: ``sb3-infonav evaluate --stop-threshold`` applies the same rule to any SB3 policy (README "Results").
+    at least tau, and ``policy.move_temperature = T`` draws the movement actions at temperature T (:func:`decode`);
+    rollouts and the loss are not affected. They are decoding rules for deployment, not saved with the model:
+    ``sb3-infonav evaluate --stop-threshold --move-temperature`` applies the same rules to any SB3 policy (README
+    "Results").
     """
 
     features_extractor: InfoNavExtractor
     _stop_threshold: float = 0.0
+    _move_temperature: float = 1.0
 
     @property
     def stop_threshold(self) -> float:
@@ -138,10 +141,19 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
     def stop_threshold(self, value: float) -> None:
         self._stop_threshold = check_stop_threshold(value)
 
+    @property
+    def move_temperature(self) -> float:
+        return self._move_temperature
+
+    @move_temperature.setter
+    def move_temperature(self, value: float) -> None:
+        self._move_temperature = check_move_temperature(value)
+
     def _select_actions(self, distribution: Any, deterministic: bool) -> th.Tensor:
-        if deterministic or self._stop_threshold <= 0.0:
+        if deterministic or (self._stop_threshold <= 0.0 and self._move_temperature == 1.0):
             return distribution.get_actions(deterministic=deterministic)
-        return th.multinomial(decode(distribution.distribution.probs, self._stop_threshold), 1)[:, 0]
+        probs = decode(distribution.distribution.probs, self._stop_threshold, self._move_temperature)
+        return th.multinomial(probs, 1)[:, 0]
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self._select_actions(self.get_distribution(observation), deterministic)

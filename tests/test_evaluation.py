@@ -757,3 +757,50 @@ def test_policy_stop_threshold_acts_in_predict_only(tasks, policy):
     assert (model.predict(batch, deterministic=True)[0] == greedy).all()
     with pytest.raises(ValueError, match=r"stop_threshold must be in \[0, 1\), got 1.5"):
         model.policy.stop_threshold = 1.5
+
+
+@pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
+def test_policy_move_temperature_flattens_the_moves_in_predict_only(tasks, policy):
+    """A high temperature spreads predict()'s sampled moves out; stop, rollouts and the argmax are left alone."""
+    import torch
+
+    from sb3_infonav import InfoNavA2C
+
+    kwargs = {"state_dim": 32, "controller_arch": [32], **({"latent_dim": 16} if policy == "MultiInputPolicy" else {})}
+    env = gym.make(ENV, resolution=RES, targets="all")
+    model = InfoNavA2C(policy, env, n_steps=8, seed=0, device="cpu", policy_kwargs=kwargs)
+    with torch.no_grad():  # a peaked policy, so that the temperature has something to flatten
+        model.policy.action_net.bias.copy_(torch.tensor([4.0, 0, 0, 0, 0, 0, 0]))
+    obs, _ = env.reset(options={"task": tasks[0]})
+    batch = {k: np.repeat(np.asarray(v)[None], 2000, axis=0) for k, v in obs.items()}
+
+    def shares(**kw):
+        torch.manual_seed(0)
+        actions = model.predict(batch, **kw)[0]
+        return np.bincount(actions, minlength=7) / len(actions)
+
+    plain = shares()
+    greedy = model.predict(batch, deterministic=True)[0]
+    model.policy.move_temperature = 20.0
+    hot = shares()
+    moves = [a for a in range(7) if a != STOP]
+    assert plain[0] > 0.8 and hot[0] < 0.5  # action 0 held most of the moves' mass; at T 20 they are nearly even
+    assert abs(hot[STOP] - plain[STOP]) < 0.02  # stop keeps its probability
+    assert min(hot[moves]) > 0.08
+    assert (model.predict(batch, deterministic=True)[0] == greedy).all()
+    obs_t, _ = model.policy.obs_to_tensor(batch)
+    torch.manual_seed(0)
+    with torch.no_grad():
+        rollout = model.policy(obs_t)[0].numpy()  # what a rollout draws: the policy's own distribution
+    assert np.mean(rollout == 0) > 0.8
+    model.policy.move_temperature = 1.0
+    assert np.allclose(shares(), plain)
+    # with ema_decay, predict() acts with the averaged parameters and the rules set on model.policy
+    averaged = InfoNavA2C(policy, env, n_steps=8, seed=0, device="cpu", policy_kwargs=kwargs, ema_decay=0.99)
+    with torch.no_grad():
+        averaged.ema_policy.action_net.bias.copy_(torch.tensor([4.0, 0, 0, 0, 0, 0, 0]))
+    averaged.policy.move_temperature = 20.0
+    torch.manual_seed(0)
+    assert np.mean(averaged.predict(batch)[0] == 0) < 0.5
+    with pytest.raises(ValueError, match=r"move_temperature must be a finite number > 0, got 0"):
+        model.policy.move_temperature = 0
