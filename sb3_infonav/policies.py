@@ -23,6 +23,7 @@ from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
+from torch.nn import functional as F
 
 from sb3_infonav.scenes.scene_graph import STOP
 from sb3_infonav.torch_layers import Imagination, ImaginationModule, InfoNavExtractor, TargetDrivenModule
@@ -157,6 +158,16 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self._select_actions(self.get_distribution(observation), deterministic)
+
+    def _act(self, latent: th.Tensor, deterministic: bool) -> tuple[th.Tensor, th.Tensor]:
+        """A rollout step's actions and their log-probabilities from the controller's latent: what SB3's
+        CategoricalDistribution computes (the same normalized logits, softmax and multinomial draw), without building
+        a torch Distribution and checking its arguments each step, which cost as much as the fusion's matrix products."""
+        logits = self.action_net(latent)
+        log_pi = logits - logits.logsumexp(dim=-1, keepdim=True)
+        probs = F.softmax(log_pi, dim=-1)
+        actions = probs.argmax(dim=1) if deterministic else th.multinomial(probs, 1, True).squeeze(1)
+        return actions, log_pi.gather(1, actions.unsqueeze(1)).squeeze(1)
 
     def __init__(
         self,
@@ -424,9 +435,8 @@ class InfoNavPolicy(_SharedEncoderPolicy):
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         # as ActorCriticPolicy.forward, but the latent z follows `deterministic` too
         latent, _ = self.mlp_extractor(self.extract_features(obs), deterministic=deterministic)
-        distribution = self._get_action_dist_from_latent(latent)
-        actions = distribution.get_actions(deterministic=deterministic)
-        return actions.reshape((-1, *self.action_space.shape)), self.value_net(latent), distribution.log_prob(actions)  # type: ignore[misc]
+        actions, log_prob = self._act(latent, deterministic)
+        return actions, self.value_net(latent), log_prob
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         latent = self.mlp_extractor.forward_actor(self.extract_features(observation), deterministic=deterministic)
@@ -506,6 +516,11 @@ class TDA3CPolicy(_SharedEncoderPolicy):
         data = super()._get_constructor_parameters()
         data.update(n_views=self.n_views)
         return data
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        latent = self.mlp_extractor.forward_actor(self.extract_features(obs))
+        actions, log_prob = self._act(latent, deterministic)
+        return actions, self.value_net(latent), log_prob
 
     def evaluate_features(
         self, features: th.Tensor, actions: th.Tensor, oracle_actions: th.Tensor, target_state: th.Tensor | None = None

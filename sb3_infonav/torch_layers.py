@@ -319,7 +319,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
 
     def _encode_frozen(self, images: th.Tensor) -> th.Tensor:
         """The states of images (:meth:`state_of`) from the cache, encoding only images never seen before (keys:
-        128-bit BLAKE2 digests).
+        SHA-256 digests, which the CPU's SHA instructions compute at 2.5x BLAKE2's speed where it has them).
 
         The images are uint8 observations, as they are or divided by ``pixel_scale`` (SB3's preprocessing: then
         multiplying back and rounding recovers their bytes exactly), so equal keys mean equal images.
@@ -333,7 +333,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
             rows = (flat * self.pixel_scale).round_().to(th.uint8).cpu().numpy()
         else:  # any other dtype: hash the values themselves
             rows = flat.detach().cpu().numpy()
-        keys = [hashlib.blake2b(row.tobytes(), digest_size=16).digest() for row in rows]
+        keys = [hashlib.sha256(row).digest() for row in rows]  # each row a C-contiguous buffer: hashed in place
         cache = self._state_cache
         missing: dict[bytes, int] = {}
         for i, k in enumerate(keys):

@@ -331,3 +331,32 @@ def test_state_dropout_hides_the_same_dimensions_of_views_and_goal_and_only_in_t
 def test_state_dropout_outside_0_1_is_a_clear_error():
     with pytest.raises(ValueError, match=r"state_dropout must be in \[0, 1\), got 1.0"):
         make_model(dict(state_dropout=1.0))
+
+
+@pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
+def test_rollout_forward_draws_what_sb3s_distribution_draws(policy):
+    """forward() samples without a torch Distribution; the same seed gives the same actions and log-probabilities
+    as SB3's CategoricalDistribution on the same latent, and the argmax with deterministic=True."""
+    model = make_model(policy=policy, n_envs=4)
+    model.policy.set_training_mode(False)
+    with th.no_grad():
+        model.policy.action_net.bias.copy_(th.linspace(-1.0, 1.0, 7))  # a spread-out distribution
+    obs = model.policy.obs_to_tensor(model.env.reset())[0]
+    obs = {k: v.repeat(50, *[1] * (v.dim() - 1)) for k, v in obs.items()}  # 200 rows
+    with th.no_grad():
+        for deterministic in (False, True):
+            th.manual_seed(1)
+            actions, values, log_prob = model.policy(obs, deterministic=deterministic)
+            th.manual_seed(1)
+            features = model.policy.extract_features(obs)
+            if policy == "MultiInputPolicy":
+                latent = model.policy.mlp_extractor.forward_actor(features, deterministic=deterministic)
+            else:
+                latent = model.policy.mlp_extractor.forward_actor(features)
+            distribution = model.policy._get_action_dist_from_latent(latent)
+            expected = distribution.get_actions(deterministic=deterministic)
+            assert th.equal(actions, expected)
+            assert th.allclose(log_prob, distribution.log_prob(expected))
+            assert th.allclose(values, model.policy.value_net(latent))
+            assert actions.shape == (200,) and actions.dtype == th.int64
+        assert len(th.unique(model.policy(obs)[0])) > 3  # sampled: several actions over the 200 rows
