@@ -9,12 +9,16 @@ models alternating within each repeat; median ms per call). For each it also rep
 layers a call runs through (counted by forward hooks, once) and, from ``torch.profiler``, the share of the call's
 CPU time spent in matrix products (``aten::addmm``/``aten::mm``): if that share is most of it and the weights are
 many megabytes, the acting forward is bound by reading the weights, which no cache or batching of a single env
-step shortens; only fewer parameters or a lower precision would.
+step shortens; only fewer parameters or a lower precision would. A third row times the InfoNav call with its actions
+drawn through SB3's CategoricalDistribution (a torch ``Categorical`` built and checked each call), as
+``InfoNavPolicy.forward`` drew them before it computed the same draw directly.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import hashlib
 import json
 import shlex
 import statistics
@@ -34,6 +38,7 @@ from sb3_infonav import InfoNavA2C
 #: the model of the default config (zoo_configs/infonav_a2c.yml, SynthHouse)
 POLICY = dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion="match")
 MATMULS = ("aten::addmm", "aten::mm", "aten::bmm", "aten::matmul")
+SB3_SAMPLING = "InfoNavA2C, actions via SB3's Categorical"
 
 
 def main() -> None:
@@ -60,16 +65,20 @@ def main() -> None:
         model.learn(args.warmup)
         batches[name] = obs_as_tensor(model.env.reset(), model.device)  # as collect_rollouts passes it
 
-    ms: dict[str, list[float]] = {name: [] for name in models}
+    ours = "InfoNavA2C (default config's model)"
+    # the same call through SB3's CategoricalDistribution, as InfoNavPolicy.forward drew its actions before
+    calls = {name: functools.partial(model.policy, batches[name]) for name, model in models.items()}
+    calls[SB3_SAMPLING] = functools.partial(sample_through_distribution, models[ours].policy, batches[ours])
+    ms: dict[str, list[float]] = {name: [] for name in calls}
     with th.no_grad():
-        for name, model in models.items():
+        for call in calls.values():
             for _ in range(20):
-                model.policy(batches[name])
+                call()
         for _ in range(args.repeats):
-            for name, model in models.items():
+            for name, call in calls.items():
                 t0 = time.perf_counter()
                 for _ in range(args.calls):
-                    model.policy(batches[name])
+                    call()
                 ms[name].append(1e3 * (time.perf_counter() - t0) / args.calls)
         report = {}
         for name, model in models.items():
@@ -87,6 +96,13 @@ def main() -> None:
             f"  {name:36s} {r['median_ms']:6.2f} ms   linear weights read {r['linear_weight_mb']:5.1f} MB   "
             f"matrix products {100 * r['matmul_share']:.0f}% of the call's CPU time"
         )
+    report[SB3_SAMPLING] = {"median_ms": statistics.median(ms[SB3_SAMPLING])}
+    print(f"  {SB3_SAMPLING:36s} {report[SB3_SAMPLING]['median_ms']:6.2f} ms")
+    keys = cache_key_ms(batches[ours], args.calls, args.repeats)
+    print(
+        f"cache keys of the call's {keys['images']} images: SHA-256 (InfoNavExtractor's) {keys['sha256']:.3f} ms, "
+        f"BLAKE2b-128 of a bytes copy {keys['blake2b']:.3f} ms"
+    )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(
@@ -95,10 +111,38 @@ def main() -> None:
                     "args": vars(args),
                     "ms_per_call": ms,
                     "models": report,
+                    "cache_key_ms": keys,
                 },
                 f,
                 indent=1,
             )
+
+
+def sample_through_distribution(policy, obs):
+    """InfoNavPolicy's rollout call with its actions drawn by SB3's CategoricalDistribution (a torch Categorical)."""
+    latent, _ = policy.mlp_extractor(policy.extract_features(obs))
+    distribution = policy._get_action_dist_from_latent(latent)
+    actions = distribution.get_actions()
+    return actions, policy.value_net(latent), distribution.log_prob(actions)
+
+
+def cache_key_ms(obs, calls: int, repeats: int) -> dict:
+    """Median ms to key a call's images for the frozen f's cache: SHA-256 of each image buffer in place (what
+    InfoNavExtractor does) against BLAKE2b-128 of a bytes copy of each (its keys before)."""
+    images = th.cat([v for k, v in obs.items() if k != "prev_action"])
+    images = images.reshape(len(images), -1).numpy()
+    hashes = {
+        "sha256": lambda: [hashlib.sha256(row).digest() for row in images],
+        "blake2b": lambda: [hashlib.blake2b(row.tobytes(), digest_size=16).digest() for row in images],
+    }
+    ms: dict[str, list[float]] = {name: [] for name in hashes}
+    for _ in range(repeats):
+        for name, fn in hashes.items():
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            ms[name].append(1e3 * (time.perf_counter() - t0) / calls)
+    return {"images": len(images), **{name: statistics.median(v) for name, v in ms.items()}}
 
 
 def linear_weight_bytes(policy: nn.Module, obs) -> int:
