@@ -162,7 +162,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
     def _act(self, latent: th.Tensor, deterministic: bool) -> tuple[th.Tensor, th.Tensor]:
         """A rollout step's actions and their log-probabilities from the controller's latent: what SB3's
         CategoricalDistribution computes (the same normalized logits, softmax and multinomial draw), without building
-        a torch Distribution and checking its arguments each step, which cost as much as the fusion's matrix products."""
+        and checking a torch Distribution each step (about 5% of the call, ``benchmarks/bench_acting.py``)."""
         logits = self.action_net(latent)
         log_pi = logits - logits.logsumexp(dim=-1, keepdim=True)
         probs = F.softmax(log_pi, dim=-1)

@@ -319,7 +319,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
 
     def _encode_frozen(self, images: th.Tensor) -> th.Tensor:
         """The states of images (:meth:`state_of`) from the cache, encoding only images never seen before (keys:
-        SHA-256 digests, which the CPU's SHA instructions compute at 2.5x BLAKE2's speed where it has them).
+        SHA-256 digests: where the CPU has SHA instructions, about twice as fast as BLAKE2b).
 
         The images are uint8 observations, as they are or divided by ``pixel_scale`` (SB3's preprocessing: then
         multiplying back and rounding recovers their bytes exactly), so equal keys mean equal images.
