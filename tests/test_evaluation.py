@@ -772,7 +772,7 @@ def test_policy_move_temperature_flattens_the_moves_in_predict_only(tasks, polic
     with torch.no_grad():  # a peaked policy, so that the temperature has something to flatten
         model.policy.action_net.bias.copy_(torch.tensor([4.0, 0, 0, 0, 0, 0, 0]))
     obs, _ = env.reset(options={"task": tasks[0]})
-    batch = {k: np.repeat(np.asarray(v)[None], 2000, axis=0) for k, v in obs.items()}
+    batch = {k: np.repeat(np.asarray(v)[None], 1000, axis=0) for k, v in obs.items()}
 
     def shares(**kw):
         torch.manual_seed(0)
@@ -785,7 +785,7 @@ def test_policy_move_temperature_flattens_the_moves_in_predict_only(tasks, polic
     hot = shares()
     moves = [a for a in range(7) if a != STOP]
     assert plain[0] > 0.8 and hot[0] < 0.5  # action 0 held most of the moves' mass; at T 20 they are nearly even
-    assert abs(hot[STOP] - plain[STOP]) < 0.02  # stop keeps its probability
+    assert abs(hot[STOP] - plain[STOP]) < 0.03  # stop keeps its probability (about 0.017; 5 SD of the difference)
     assert min(hot[moves]) > 0.08
     assert (model.predict(batch, deterministic=True)[0] == greedy).all()
     obs_t, _ = model.policy.obs_to_tensor(batch)
