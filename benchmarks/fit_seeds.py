@@ -1,11 +1,16 @@
 """How many updates the class defaults need to fit 300 labelled SynthHouse samples, seed by seed.
 
-    python benchmarks/fit_seeds.py [--lr 1e-3] [--seeds 0 1 2 3] [--updates 800] [--json docs/results/fit_seeds_lr1e-3.json]
+    python benchmarks/fit_seeds.py [--lr 1e-3] [--seeds 0 1 2 3] [--updates 800] [--optimizer rmsprop]
+        [--json docs/results/fit_seeds_lr1e-3.json]
 
 Each seed does what ``tests/test_learning.py::test_fixed_synthhouse_samples_are_fitted_in_500_updates`` does for
 the class defaults: ``InfoNavA2C("MultiInputPolicy", env, seed=seed, learning_rate=lr)`` collects 5 rollouts of
 6 train-house envs x 10 steps, then fits them with its full loss (minibatches of 60, drawn with the same seed),
 reading the accuracy ("the argmax is one of the shortest actions") every 5 updates until it reaches 0.9.
+
+``--optimizer bias_corrected_rmsprop`` replaces the class default's RMSprop (alpha 0.99, eps 1e-5) with the same
+update with Adam's bias correction of the squared-gradient average (``Adam(betas=(0, 0.99), eps=1e-5)``): torch's
+RMSprop starts that average at 0, so that its first steps are up to 10x the learning rate.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ def main() -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     p.add_argument("--updates", type=int, default=800)
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--optimizer", choices=("rmsprop", "bias_corrected_rmsprop"), default="rmsprop")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     th.set_num_threads(args.threads)
@@ -40,6 +46,8 @@ def main() -> None:
     results: dict = {}
     for seed in args.seeds:
         model = InfoNavA2C("MultiInputPolicy", env, seed=seed, device="cpu", learning_rate=args.lr)
+        if args.optimizer == "bias_corrected_rmsprop":
+            model.policy.optimizer = th.optim.Adam(model.policy.parameters(), lr=args.lr, betas=(0.0, 0.99), eps=1e-5)
         samples = collect_labelled_samples(model, n_rollouts=5)
         start = time.perf_counter()
         curve = fit_labelled_samples(model, samples, updates=args.updates, eval_every=5, stop_at=0.9, seed=seed)
@@ -54,6 +62,7 @@ def main() -> None:
                 "command": "python benchmarks/fit_seeds.py " + shlex.join(sys.argv[1:]),
                 "commit": commit,
                 "learning_rate": args.lr,
+                "optimizer": args.optimizer,
                 "seeds": results,
             }
             args.json.write_text(json.dumps(out, indent=1))
