@@ -28,6 +28,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_infonav  # noqa: F401
 from sb3_infonav import InfoNavA2C
+from sb3_infonav.cli.train import parse_policy_kwargs
 from sb3_infonav.diagnostics import collect_labelled_samples, fit_labelled_samples
 
 
@@ -38,6 +39,10 @@ def main() -> None:
     p.add_argument("--updates", type=int, default=800)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--optimizer", choices=("rmsprop", "bias_corrected_rmsprop"), default="rmsprop")
+    p.add_argument(
+        "--activation", default=None, help="a torch.nn activation for the MLPs (policy_kwargs activation_fn), e.g. LeakyReLU"
+    )
+    p.add_argument("--kwargs", default="dict()", help="more InfoNavA2C kwargs (a dict expression), e.g. dict(vf_coef=0.0)")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     th.set_num_threads(args.threads)
@@ -45,7 +50,16 @@ def main() -> None:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     results: dict = {}
     for seed in args.seeds:
-        model = InfoNavA2C("MultiInputPolicy", env, seed=seed, device="cpu", learning_rate=args.lr)
+        policy_kwargs = {} if args.activation is None else dict(activation_fn=getattr(th.nn, args.activation))
+        model = InfoNavA2C(
+            "MultiInputPolicy",
+            env,
+            seed=seed,
+            device="cpu",
+            learning_rate=args.lr,
+            policy_kwargs=policy_kwargs,
+            **parse_policy_kwargs(args.kwargs),
+        )
         if args.optimizer == "bias_corrected_rmsprop":
             model.policy.optimizer = th.optim.Adam(model.policy.parameters(), lr=args.lr, betas=(0.0, 0.99), eps=1e-5)
         samples = collect_labelled_samples(model, n_rollouts=5)
@@ -63,6 +77,8 @@ def main() -> None:
                 "commit": commit,
                 "learning_rate": args.lr,
                 "optimizer": args.optimizer,
+                "activation": args.activation or "ReLU",
+                "kwargs": args.kwargs,
                 "seeds": results,
             }
             args.json.write_text(json.dumps(out, indent=1))
