@@ -1,6 +1,6 @@
 """How many updates the class defaults need to fit 300 labelled SynthHouse samples, seed by seed.
 
-    python benchmarks/fit_seeds.py [--lr 1e-3] [--seeds 0 1 2 3] [--updates 800] [--optimizer rmsprop]
+    python benchmarks/fit_seeds.py [--lr 1e-3] [--seeds 0 1 2 3] [--updates 800] [--optimizer rmsprop] [--pixel-mean 0]
         [--json docs/results/fit_seeds_lr1e-3.json]
 
 Each seed does what ``tests/test_learning.py::test_fixed_synthhouse_samples_are_fitted_in_500_updates`` does for
@@ -42,6 +42,9 @@ def main() -> None:
     p.add_argument(
         "--activation", default=None, help="a torch.nn activation for the MLPs (policy_kwargs activation_fn), e.g. LeakyReLU"
     )
+    p.add_argument(
+        "--pixel-mean", type=float, default=None, help="f's input centring (policy_kwargs pixel_mean; default: the class's)"
+    )
     p.add_argument("--kwargs", default="dict()", help="more InfoNavA2C kwargs (a dict expression), e.g. dict(vf_coef=0.0)")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
@@ -51,6 +54,8 @@ def main() -> None:
     results: dict = {}
     for seed in args.seeds:
         policy_kwargs = {} if args.activation is None else dict(activation_fn=getattr(th.nn, args.activation))
+        if args.pixel_mean is not None:
+            policy_kwargs["pixel_mean"] = args.pixel_mean
         model = InfoNavA2C(
             "MultiInputPolicy",
             env,
@@ -78,6 +83,7 @@ def main() -> None:
                 "learning_rate": args.lr,
                 "optimizer": args.optimizer,
                 "activation": args.activation or "ReLU",
+                "pixel_mean": args.pixel_mean if args.pixel_mean is not None else "class default",
                 "kwargs": args.kwargs,
                 "seeds": results,
             }

@@ -187,6 +187,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         state_dropout: float = 0.0,
         value_init_gain: float = 0.01,
         goal_set_head: bool = False,
+        pixel_mean: float | None = None,
         **kwargs: Any,
     ) -> None:
         if not isinstance(action_space, spaces.Discrete):
@@ -200,6 +201,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         self.encoder, self.state_dim, self.controller_arch = encoder, state_dim, tuple(controller_arch)
         self.freeze_encoder, self.thumbnail, self.fusion = freeze_encoder, thumbnail, fusion
         self.state_dropout, self.value_init_gain, self.goal_set_head = state_dropout, value_init_gain, goal_set_head
+        self.pixel_mean = pixel_mean
         features_extractor_kwargs = {
             **(features_extractor_kwargs or {}),
             "encoder": encoder,
@@ -208,6 +210,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             "freeze": freeze_encoder,
             "thumbnail": thumbnail,
             "pixel_scale": 255.0 if kwargs.get("normalize_images", True) else 1.0,
+            "pixel_mean": pixel_mean,
         }
         super().__init__(
             observation_space,
@@ -241,6 +244,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             state_dropout=self.state_dropout,
             value_init_gain=self.value_init_gain,
             goal_set_head=self.goal_set_head,
+            pixel_mean=self.pixel_mean,
         )
         return data
 
@@ -359,6 +363,11 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         0.01, the actor head's, keeps the value loss from swamping the cross-entropy in the shared layers
     :param goal_set_head: a head that tells, per view fused with the target, whether a stop facing it would succeed
         (trained by ``InfoNavA2C(goal_set_coef=)`` from ``info["goal_set_in_views"]``)
+    :param pixel_mean: subtracted from the images (in [0, 1]) before f's convolutions (None: the encoder's, 0.5, unless
+        an ``encoder`` dict sets it); 0.5 keeps f's states from
+        being one offset common to all images, which at lr 1e-3 let the first updates switch most ReLUs off for
+        every input (see :class:`~sb3_infonav.torch_layers.SpectralConvEncoder`). Pretrained weights
+        (``encoder_weights``) and saved models bring their own (0 for those saved before it was recorded)
     :param features_extractor_class: the extractor holding f
     :param features_extractor_kwargs: more kwargs for it
     :param kwargs: the remaining :class:`~stable_baselines3.common.policies.ActorCriticPolicy` kwargs

@@ -196,6 +196,7 @@ def pretrain_encoder(
     geometry_coef: float = 0.0,
     place_coef: float = 0.0,
     augment: bool = False,
+    pixel_mean: float = 0.0,
     device: str = "cpu",
     progress: bool = True,
 ) -> PretrainedEncoder:
@@ -211,6 +212,9 @@ def pretrain_encoder(
         target view" (:func:`place_triples`, a quarter batch of triples per batch); 0 leaves it out
     :param augment: train on randomly shifted and colour-jittered images (:func:`augment_images`); the
         held-out scores are on the images as they are
+    :param pixel_mean: f's input centring (:class:`~sb3_infonav.torch_layers.SpectralConvEncoder`), saved with its
+        weights. 0 (default, unlike f trained by RL): the images as they are, the recipe with which every
+        pretrained f of the results was measured
     """
     from tqdm.auto import tqdm
 
@@ -220,7 +224,7 @@ def pretrain_encoder(
     image_shape = (x.shape[3], x.shape[1], x.shape[2])
     g = th.Generator().manual_seed(seed)
     th.manual_seed(seed)
-    f = make_encoder(encoder, image_shape, state_dim).to(device)
+    f = make_encoder(encoder, image_shape, state_dim, pixel_mean).to(device)
     head = nn.Linear(state_dim, len(classes)).to(device)
     geometry_head = nn.Linear(state_dim, 3 * len(classes)).to(device)
     # the pair head sees both states and their products and differences, as a Siamese comparison
@@ -300,6 +304,7 @@ def pretrain_encoder(
         "geometry_coef": geometry_coef,
         "place_coef": place_coef,
         "augment": augment,
+        "pixel_mean": pixel_mean,
         "train_scenes": [s.name for s in scenes],  # what it learnt from, so that a reuse can be checked
     }
     return PretrainedEncoder({k: v.detach().cpu() for k, v in f.state_dict().items()}, config, history)
@@ -332,7 +337,8 @@ def load_encoder(path: str | os.PathLike[str]) -> PretrainedEncoder:
 def load_into(f: SpectralConvEncoder, pretrained: PretrainedEncoder, source: str = "the pretrained encoder") -> None:
     """Copy pretrained weights into a policy's f, with a clear error when the shapes do not match."""
     mine = {k: tuple(v.shape) for k, v in f.state_dict().items()}
-    theirs = {k: tuple(v.shape) for k, v in pretrained.state_dict.items()}
+    # files saved before f recorded its input centring have none (f loads them as uncentred)
+    theirs = {"pixel_mean": (), **{k: tuple(v.shape) for k, v in pretrained.state_dict.items()}}
     if mine != theirs:
         diff = sorted(k for k in mine.keys() | theirs.keys() if mine.get(k) != theirs.get(k))[:4]
         raise ValueError(
@@ -363,6 +369,9 @@ def add_parser(subparsers: Any) -> None:
         "--place-coef", type=float, default=0.0, help="weight of the same-place pair term (near vs far views of a goal)"
     )
     p.add_argument("--augment", action="store_true", help="train on randomly shifted and colour-jittered images")
+    p.add_argument(
+        "--pixel-mean", type=float, default=0.0, help="subtracted from the images in [0, 1] before f (default 0: as they are)"
+    )
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_pretrain_command)
 
@@ -386,6 +395,7 @@ def _pretrain_command(args: Any) -> int:
         geometry_coef=args.geometry_coef,
         place_coef=args.place_coef,
         augment=args.augment,
+        pixel_mean=args.pixel_mean,
         progress=not args.no_progress,
     )
     path = save_encoder(result, args.out)

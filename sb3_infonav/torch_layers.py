@@ -79,6 +79,14 @@ class SpectralConvEncoder(nn.Module):
         light encoder's states nearly constant across images at initialisation (spread ~0.005 around ~0.02),
         which stalls learning on a CPU budget (on the test scene, rollout success after 24k steps: 0.12 with
         normalized states, 0.01 without; one seed each)
+    :param pixel_mean: subtracted from the images (in [0, 1]) before the convolutions. Uncentred (SynthHouse's
+        pixels average 0.64), each state is mostly an offset common to all images (per unit, a mean 4x its spread
+        over images), so that a ReLU after it is on for every input or for none: at the class defaults with lr 1e-3
+        the first RMSprop steps switched 63-86% of the fusion's units off for all inputs at once
+        (``benchmarks/dead_units.py``), and the model sat at one action for 100-250 updates. Centred at 0.5, the
+        300 labelled samples of the learning checks are fitted in 110-155 updates at lr 1e-3 (seeds 0-5; 250-535
+        uncentred) and 70 at lr 1e-4 (130). A buffer, saved with the weights; weights saved without it were
+        trained on uncentred images and load with 0
     """
 
     def __init__(
@@ -92,9 +100,12 @@ class SpectralConvEncoder(nn.Module):
         final_conv: int = 0,
         hidden: Sequence[int] = (),
         normalize_state: bool = False,
+        pixel_mean: float = 0.5,
     ) -> None:
         super().__init__()
         self.normalize_state = normalize_state
+        self.register_buffer("pixel_mean", th.tensor(float(pixel_mean)))
+        self.register_load_state_dict_pre_hook(_uncentred_if_unrecorded)
         c_in = int(image_shape[0])
         convs: list[nn.Module] = []
         for c_out in channels:
@@ -111,12 +122,22 @@ class SpectralConvEncoder(nn.Module):
         self.state_dim = state_dim
 
     def forward(self, images: th.Tensor) -> th.Tensor:
-        state = self.head(self.convs(images))
+        state = self.head(self.convs(images - self.pixel_mean))
         return F.layer_norm(state, (self.state_dim,)) if self.normalize_state else state
 
 
-def make_encoder(encoder: str | Mapping[str, Any], image_shape: Sequence[int], state_dim: int) -> SpectralConvEncoder:
-    """f from a preset name (``"light"``, ``"paper"``) or a dict of :class:`SpectralConvEncoder` kwargs."""
+def _uncentred_if_unrecorded(module: nn.Module, state_dict: dict, prefix: str, *_: Any) -> None:
+    """f's weights saved before ``pixel_mean`` was recorded with them were trained on uncentred images."""
+    state_dict.setdefault(prefix + "pixel_mean", th.tensor(0.0))
+
+
+def make_encoder(
+    encoder: str | Mapping[str, Any], image_shape: Sequence[int], state_dim: int, pixel_mean: float | None = None
+) -> SpectralConvEncoder:
+    """f from a preset name (``"light"``, ``"paper"``) or a dict of :class:`SpectralConvEncoder` kwargs.
+
+    :param pixel_mean: f's input centring, over the preset's or the dict's (None: theirs, by default 0.5)
+    """
     if isinstance(encoder, str):
         if encoder not in ENCODERS:
             raise ValueError(
@@ -126,6 +147,8 @@ def make_encoder(encoder: str | Mapping[str, Any], image_shape: Sequence[int], s
     else:
         name = "given"
     _check_image_side(image_shape, name, **encoder)
+    if pixel_mean is not None:
+        encoder = {**encoder, "pixel_mean": pixel_mean}
     return SpectralConvEncoder(image_shape, state_dim, **encoder)
 
 
@@ -217,6 +240,8 @@ class InfoNavExtractor(BaseFeaturesExtractor):
     :param thumbnail: append to each state f(x) the image average-pooled to ``thumbnail`` x ``thumbnail`` pixels
         (0: f(x) alone). f is trained to name objects, which makes it blind to exactly where they are; the
         thumbnail keeps the appearance that tells the target view's place from another view of the same object
+    :param pixel_mean: f's input centring (:class:`SpectralConvEncoder`; None: the encoder's, 0.5). Weights loaded
+        into f bring their own
     """
 
     def __init__(
@@ -228,6 +253,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         freeze: bool = False,
         pixel_scale: float = 255.0,
         thumbnail: int = 0,
+        pixel_mean: float | None = None,
     ) -> None:
         if not isinstance(observation_space, spaces.Dict):
             raise TypeError(f"InfoNavExtractor needs a Dict observation space, got {observation_space}")
@@ -257,7 +283,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
         full_dim = state_dim + view_space.shape[0] * self.thumbnail**2
         super().__init__(observation_space, (n_views + 1) * full_dim + n_prev)
         self.state_dim, self.n_views, self.n_prev = full_dim, n_views, n_prev
-        self.f = make_encoder(encoder, view_space.shape, state_dim)  # type: ignore[arg-type]
+        self.f = make_encoder(encoder, view_space.shape, state_dim, pixel_mean)  # type: ignore[arg-type]
         self.frozen = freeze
         self._state_cache: dict[bytes, th.Tensor] = {}
         # a frozen f keys its cache by the bytes of uint8 images; SB3 divides them by 255 (normalize_images)

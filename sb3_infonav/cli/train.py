@@ -209,12 +209,15 @@ def check_encoder_file(run: dict[str, Any]) -> None:
     if hp.get("pretrain_encoder") is None:
         where = f"{run['config_file']} [{run['env']}]"
         raise ValueError(f"--encoder {source}: {where} has no pretrain_encoder stage to stand in for")
-    recorded = load_encoder(source).config
+    recorded = {"pixel_mean": 0.0, **load_encoder(source).config}  # older files: f pretrained on uncentred images
     params = inspect.signature(pretrain_encoder).parameters.items()
     defaults = {k: p.default for k, p in params if p.default is not inspect.Parameter.empty}
     policy_kwargs = parse_policy_kwargs(hp.get("policy_kwargs"))
     expected = {
-        **{k: defaults[k] for k in ("epochs", "batch_size", "learning_rate", "geometry_coef", "place_coef", "augment")},
+        **{
+            k: defaults[k]
+            for k in ("epochs", "batch_size", "learning_rate", "geometry_coef", "place_coef", "augment", "pixel_mean")
+        },
         **dict(hp["pretrain_encoder"] or {}),
         "encoder": policy_kwargs.get("encoder", "light"),
         "state_dim": int(policy_kwargs.get("state_dim", 512)),
