@@ -364,10 +364,9 @@ class InfoNavPolicy(_SharedEncoderPolicy):
     :param goal_set_head: a head that tells, per view fused with the target, whether a stop facing it would succeed
         (trained by ``InfoNavA2C(goal_set_coef=)`` from ``info["goal_set_in_views"]``)
     :param pixel_mean: subtracted from the images (in [0, 1]) before f's convolutions (None: the encoder's, 0.5, unless
-        an ``encoder`` dict sets it); 0.5 keeps f's states from
-        being one offset common to all images, which at lr 1e-3 let the first updates switch most ReLUs off for
-        every input (see :class:`~sb3_infonav.torch_layers.SpectralConvEncoder`). Pretrained weights
-        (``encoder_weights``) and saved models bring their own (0 for those saved before it was recorded)
+        an ``encoder`` dict sets it). Centred, the class defaults fit at lr 1e-3 in under half the updates (see
+        :class:`~sb3_infonav.torch_layers.SpectralConvEncoder`). Pretrained weights (``encoder_weights``) and saved
+        models bring their own (0 for those saved before it was recorded)
     :param features_extractor_class: the extractor holding f
     :param features_extractor_kwargs: more kwargs for it
     :param kwargs: the remaining :class:`~stable_baselines3.common.policies.ActorCriticPolicy` kwargs

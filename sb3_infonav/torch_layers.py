@@ -80,13 +80,13 @@ class SpectralConvEncoder(nn.Module):
         which stalls learning on a CPU budget (on the test scene, rollout success after 24k steps: 0.12 with
         normalized states, 0.01 without; one seed each)
     :param pixel_mean: subtracted from the images (in [0, 1]) before the convolutions. Uncentred (SynthHouse's
-        pixels average 0.64), each state is mostly an offset common to all images (per unit, a mean 4x its spread
-        over images), so that a ReLU after it is on for every input or for none: at the class defaults with lr 1e-3
-        the first RMSprop steps switched 63-86% of the fusion's units off for all inputs at once
-        (``benchmarks/dead_units.py``), and the model sat at one action for 100-250 updates. Centred at 0.5, the
-        300 labelled samples of the learning checks are fitted in 110-155 updates at lr 1e-3 (seeds 0-5; 250-535
-        uncentred) and 70 at lr 1e-4 (130). A buffer, saved with the weights; weights saved without it were
-        trained on uncentred images and load with 0
+        pixels average 0.64), f's states at init are mostly an offset common to all images (per unit, a mean 4x
+        its spread over images). At the class defaults with lr 1e-3 the first RMSprop steps switch 60-80% of the
+        fusion's units off for every input either way, but uncentred they stay off for 100-250 updates, in which
+        the model gives one action, and centred they are back by update 100 (``benchmarks/dead_units.py``). The
+        300 labelled samples of the learning checks are fitted in 110-155 updates at lr 1e-3 centred (seeds 0-5;
+        260-520 uncentred) and in 50-80 at lr 1e-4 (80-130). A buffer, saved with the weights; weights saved
+        without it were trained on uncentred images and load with 0
     """
 
     def __init__(

@@ -5,7 +5,7 @@ and for the shipped SynthHouse configuration (``zoo_configs/infonav_a2c.yml``), 
 
 - a cue env (the oracle action is painted in the front view) learned to >= 95% in <= 100 updates;
 - a fixed set of labelled SynthHouse samples fitted to >= 90% oracle accuracy ("the argmax is one of
-  the shortest actions") in <= 500 updates (800 at the class defaults with lr 1e-3: see ``UPDATES``).
+  the shortest actions") in <= 500 updates.
 """
 
 from __future__ import annotations
@@ -98,14 +98,6 @@ def synthhouse_env():
     return make_vec_env("InfoNav/SynthHouse-v0", n_envs=6, seed=0, env_kwargs=dict(split="train"))
 
 
-# The criterion is 90% within 500 updates. At the class defaults with lr 1e-3 the net first sits at one constant
-# action (0.38-0.46, the bias flipping between classes) for 100-250 updates, and when it leaves varies from draw to
-# draw: seeds 0-3 passed 0.9 at 330 / 245 / 455 / 360 updates (docs/results/fit_seeds_lr1e-3.json), seed 0 at more
-# than 500 (best 0.89) on the CI machine. That configuration meets the 500 in most draws, not all, so its check
-# allows 800: it still fails a model that cannot fit.
-UPDATES = {"class defaults, lr 1e-3": 800}
-
-
 @pytest.mark.parametrize("config", list(CONFIGS))
 def test_fixed_synthhouse_samples_are_fitted_in_500_updates(config, synthhouse_env):
     th.set_num_threads(2)
@@ -116,7 +108,7 @@ def test_fixed_synthhouse_samples_are_fitted_in_500_updates(config, synthhouse_e
     majority = float((labels == labels.mode().values).float().mean())
     # checked every 5 updates: the criterion is 90% at any update, and at lr 1e-3 the accuracy swings by up to 0.08
     # between checks once it climbs (0.88, 0.82, 0.90 at 450, 475, 500 on one machine); it also stops sooner
-    curve = fit_labelled_samples(model, samples, updates=UPDATES.get(config, 500), eval_every=5, stop_at=0.9)
+    curve = fit_labelled_samples(model, samples, updates=500, eval_every=5, stop_at=0.9)
     assert curve[0] < 0.7 and majority < 0.7  # not already fitted, nor fittable by one constant action
     assert max(curve.values()) >= 0.9, curve
     assert np.isfinite(list(curve.values())).all()

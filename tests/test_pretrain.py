@@ -12,6 +12,7 @@ from stable_baselines3.common.env_util import make_vec_env
 import sb3_infonav  # noqa: F401
 from sb3_infonav import InfoNavA2C
 from sb3_infonav.pretrain import (
+    PretrainedEncoder,
     augment_images,
     load_encoder,
     place_triples,
@@ -163,6 +164,27 @@ def test_frozen_pretrained_f_is_loaded_never_trained_and_encodes_each_image_once
     again = InfoNavA2C.load(pretrained.parent / "model.zip", env=env)
     assert again.policy.features_extractor.frozen
     th.testing.assert_close(again.policy.extract_features(obs), cached)
+
+
+def test_pretrained_f_brings_its_centring_into_the_policy_and_older_files_load_uncentred(tmp_path):
+    train = scene_images("InfoNav/TestHouse-v0", "train", {"resolution": 32})
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=1, env_kwargs=dict(resolution=32))
+    plain = pretrain_encoder(train, state_dim=32, epochs=1, progress=False)  # the measured recipe: uncentred
+    centred = pretrain_encoder(train, state_dim=32, epochs=1, progress=False, pixel_mean=0.5)
+    assert plain.config["pixel_mean"] == 0.0 and float(plain.state_dict["pixel_mean"]) == 0.0
+    # a file written before f recorded its centring
+    older = PretrainedEncoder(
+        {k: v for k, v in plain.state_dict.items() if k != "pixel_mean"},
+        {k: v for k, v in plain.config.items() if k != "pixel_mean"},
+        plain.history,
+    )
+    older_path = save_encoder(older, tmp_path / "older.pt")
+    for source, expected in ((plain, 0.0), (centred, 0.5), (older_path, 0.0)):
+        model = InfoNavA2C("MultiInputPolicy", env, encoder_weights=source, policy_kwargs=SMALL, device="cpu")
+        assert float(model.policy.features_extractor.f.pixel_mean) == expected, source
+    # and f trained by RL from its init centres its images
+    fresh = InfoNavA2C("MultiInputPolicy", env, policy_kwargs=SMALL, device="cpu")
+    assert float(fresh.policy.features_extractor.f.pixel_mean) == 0.5
 
 
 def test_encoder_weights_of_another_shape_are_a_clear_error(tmp_path):

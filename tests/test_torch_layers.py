@@ -33,6 +33,22 @@ def test_light_encoder_is_spectral_normalised_with_leaky_relu():
     assert f(th.rand(2, 3, 64, 64)).shape == (2, 512)
 
 
+def test_f_centres_its_images_and_weights_saved_without_the_centring_load_uncentred(tmp_path):
+    th.manual_seed(0)
+    f = SpectralConvEncoder((3, 64, 64), state_dim=32, **ENCODERS["light"]).eval()
+    uncentred = SpectralConvEncoder((3, 64, 64), state_dim=32, **ENCODERS["light"], pixel_mean=0.0).eval()
+    uncentred.load_state_dict(f.state_dict() | {"pixel_mean": th.tensor(0.0)})
+    images = th.rand(3, 3, 64, 64)
+    assert float(f.pixel_mean) == 0.5
+    with th.no_grad():
+        th.testing.assert_close(f(images), uncentred(images - 0.5))
+        # weights written before f recorded its centring: a strict load, read as uncentred
+        old = {k: v for k, v in f.state_dict().items() if k != "pixel_mean"}
+        f.load_state_dict(old)
+        assert float(f.pixel_mean) == 0.0
+        th.testing.assert_close(f(images), uncentred(images))
+
+
 def test_paper_encoder_has_the_authors_sizes_at_300():
     f = SpectralConvEncoder((3, 300, 300), state_dim=512, **ENCODERS["paper"])
     convs = [m for m in f.convs if isinstance(m, th.nn.Conv2d)]

@@ -21,4 +21,5 @@ InfoNav/SynthHouse-v0:
   learning_rate: 0.0005
   loss_reduction: sum
   ce_target: oracle_action
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), linear_generator=False, embed_prior_action=False, value_init_gain=1.0)"
+  # pixel_mean=0.0: f read the images uncentred when this was measured (the class default now centres them)
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), linear_generator=False, embed_prior_action=False, value_init_gain=1.0, pixel_mean=0.0)"

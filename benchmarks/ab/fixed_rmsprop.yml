@@ -18,4 +18,5 @@ InfoNav/SynthHouse-v0:
         categories: [kitchen, living_room, bedroom, bathroom]
         stage_timesteps: 25000
   learning_rate: 0.0005
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), value_init_gain=1.0)"
+  # pixel_mean=0.0: f read the images uncentred when this was measured (the class default now centres them)
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), value_init_gain=1.0, pixel_mean=0.0)"

@@ -20,4 +20,5 @@ InfoNav/SynthHouse-v0:
   learning_rate: 0.0005
   use_rms_prop: false
   visibility_coef: 1.0
-  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), value_init_gain=1.0)"
+  # pixel_mean=0.0: f read the images uncentred when this was measured (the class default now centres them)
+  policy_kwargs: "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), value_init_gain=1.0, pixel_mean=0.0)"
