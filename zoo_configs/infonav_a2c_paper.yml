@@ -3,7 +3,8 @@
 #   1024 -> 512), states and z of 512, controller 1024-512-256; RMSprop lr 1e-4 (alpha 0.99, eps 1e-5);
 #   6 workers x 10 steps; gamma 0.99 with n-step returns; grad clip 0.5; alpha 1, beta 0.01, gamma 1e-4,
 #   omega 0.5; the cross-entropy to the single oracle action; f trained end to end from scratch; the scene
-#   curriculum. The reconstruction and KL are per-dimension means, as in the authors' code.
+#   curriculum. The reconstruction and KL are per-dimension means, as in the authors' code. f reads its images
+#   centred (pixel_mean 0.5, the class default): the paper does not say how it scales them.
 #   sb3-infonav train --config infonav_a2c_paper.yml --env InfoNav/THOR-v0 --device cuda
 # The SynthHouse section renders the embedded houses at 300x300 only by resizing its 64x64 images; it is here
 # for a like-for-like comparison with the CPU default, not as a recommended setting.
