@@ -1,13 +1,14 @@
 """Learning curves of training runs: SR on training houses and on validation houses against env steps.
 
     python benchmarks/plot_curves.py RUN_DIR [RUN_DIR ...] [--labels A B ...] [--group-by-label]
-        --out docs/results/curves.png [--json docs/results/curves.json]
+        [--scalar train/oracle_accuracy] --out docs/results/curves.png [--json docs/results/curves.json]
 
 Each run directory is one of ``sb3-infonav train`` (its ``evaluations.json``: validation SR/SPL and, when
 measured, training-house SR at every evaluation). The JSON gets the curves, each run's command (from
 ``config.yml``) and the train/validation gap at the last evaluation. ``--group-by-label`` groups the runs by the
 part of their label before the first comma (a model, with ", seed N" after it): one colour family and line style
-per group, and each group's mean over its runs as a thick line.
+per group, and each group's mean over its runs as a thick line. ``--scalar TAG`` also averages a logged training
+scalar (from the run's tensorboard files) over each interval between evaluations, for the JSON and the printout.
 """
 
 from __future__ import annotations
@@ -27,6 +28,26 @@ def load(run: Path) -> dict:
     history = json.loads((run / "evaluations.json").read_text())
     config = yaml.safe_load((run / "config.yml").read_text()) if (run / "config.yml").is_file() else {}
     return {"run": str(run), "config": config, "history": history}
+
+
+def scalar_means(run: Path, tag: str, until: list[int]) -> list[dict]:
+    """Mean of a tensorboard scalar of the run over each interval of env steps ending at ``until``."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = []
+    for path in sorted(run.glob("tb/**/events.out.tfevents.*")):
+        acc = EventAccumulator(str(path), size_guidance={"scalars": 0})
+        acc.Reload()
+        if tag in acc.Tags()["scalars"]:
+            events += [(e.step, e.value) for e in acc.Scalars(tag)]
+    if not events:
+        raise SystemExit(f"--scalar {tag}: not logged in {run}/tb")
+    out, start = [], 0
+    for end in until:
+        values = [v for step, v in events if start < step <= end]
+        out.append({"from": start, "until": end, "mean": sum(values) / len(values) if values else None, "n": len(values)})
+        start = end
+    return out
 
 
 # per group: the colour map of its runs and the colour of its mean
@@ -55,6 +76,7 @@ def main() -> None:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--title", default="SynthHouse: success rate during training (sampled actions)")
+    p.add_argument("--scalar", default=None, help="a logged training scalar to average between evaluations")
     p.add_argument(
         "--group-by-label", action="store_true", help="a colour family per label prefix (before the first comma), and its mean"
     )
@@ -92,6 +114,8 @@ def main() -> None:
                 "train_minus_val_sr_points": round(gap, 1),
             }
         )
+        if args.scalar:
+            summary[-1][args.scalar] = scalar_means(Path(run["run"]), args.scalar, steps)
     for i, group in enumerate(groups):  # each group's mean where all its runs have a value
         members = [s for s in summary if s["label"].split(",")[0] == group]
         for ax, key in ((axes[0], "train_success_rate"), (axes[1], "success_rate")):
@@ -116,6 +140,9 @@ def main() -> None:
             f"{s['label']:30s} last at {s['last']['timesteps']} steps: val SR {100 * s['last']['val_sr']:.1f}%, "
             f"train SR {100 * (s['last']['train_sr'] or float('nan')):.1f}%, gap {s['train_minus_val_sr_points']} points"
         )
+        if args.scalar:
+            means = ", ".join(f"{m['mean']:.3f}" if m["mean"] is not None else "-" for m in s[args.scalar])
+            print(f"{'':30s} {args.scalar} between evaluations: {means}")
     if args.json:
         args.json.write_text(json.dumps(summary, indent=1))
 
