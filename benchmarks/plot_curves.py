@@ -138,7 +138,8 @@ def main() -> None:
     for s in summary:
         print(
             f"{s['label']:30s} last at {s['last']['timesteps']} steps: val SR {100 * s['last']['val_sr']:.1f}%, "
-            f"train SR {100 * (s['last']['train_sr'] or float('nan')):.1f}%, gap {s['train_minus_val_sr_points']} points"
+            f"train SR {100 * (float('nan') if s['last']['train_sr'] is None else s['last']['train_sr']):.1f}%, "
+            f"gap {s['train_minus_val_sr_points']} points"
         )
         if args.scalar:
             means = ", ".join(f"{m['mean']:.3f}" if m["mean"] is not None else "-" for m in s[args.scalar])
