@@ -81,7 +81,7 @@ class SpectralConvEncoder(nn.Module):
         normalized states, 0.01 without; one seed each)
     :param pixel_mean: subtracted from the images (in [0, 1]) before the convolutions. Uncentred (SynthHouse's
         pixels average 0.64), f's states at init are mostly an offset common to all images (per unit, a mean 4x
-        its spread over images). At the class defaults with lr 1e-3 the first RMSprop steps switch 60-80% of the
+        its spread over images). At the class defaults with lr 1e-3 the first RMSprop steps switch 60-86% of the
         fusion's units off for every input either way, but uncentred they stay off for 100-250 updates, in which
         the model gives one action, and centred they are back by update 100 (``benchmarks/dead_units.py``). The
         300 labelled samples of the learning checks are fitted in 110-155 updates at lr 1e-3 centred (seeds 0-5;
@@ -127,8 +127,10 @@ class SpectralConvEncoder(nn.Module):
 
 
 def _uncentred_if_unrecorded(module: nn.Module, state_dict: dict, prefix: str, *_: Any) -> None:
-    """f's weights saved before ``pixel_mean`` was recorded with them were trained on uncentred images."""
-    state_dict.setdefault(prefix + "pixel_mean", th.tensor(0.0))
+    """f's weights saved before ``pixel_mean`` was recorded with them were trained on uncentred images (a state dict
+    without any of f's weights, as a partial load gives, leaves f's own centring alone)."""
+    if prefix + "pixel_mean" not in state_dict and any(k.startswith(prefix) for k in state_dict):
+        state_dict[prefix + "pixel_mean"] = th.tensor(0.0)
 
 
 def make_encoder(

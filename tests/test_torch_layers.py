@@ -47,6 +47,10 @@ def test_f_centres_its_images_and_weights_saved_without_the_centring_load_uncent
         f.load_state_dict(old)
         assert float(f.pixel_mean) == 0.0
         th.testing.assert_close(f(images), uncentred(images))
+    # a partial load that holds none of f's weights leaves its centring alone
+    centred = SpectralConvEncoder((3, 64, 64), state_dim=32, **ENCODERS["light"])
+    centred.load_state_dict({}, strict=False)
+    assert float(centred.pixel_mean) == 0.5
 
 
 def test_paper_encoder_has_the_authors_sizes_at_300():
