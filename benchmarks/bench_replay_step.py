@@ -22,6 +22,7 @@ import sys
 import time
 
 import torch as th
+from _machine import bf16_flags  # benchmarks/_machine.py (the script's folder)
 from stable_baselines3.common.env_util import make_vec_env
 from torch.utils.flop_counter import FlopCounterMode
 
@@ -121,14 +122,6 @@ def matmul_ms(dtype: th.dtype, repeats: int = 5) -> float:
         a @ b
         best = min(best, time.perf_counter() - t0)
     return 1e3 * best
-
-
-def bf16_flags() -> list[str] | None:
-    """The CPU's bfloat16 features (AMX, AVX-512 BF16) on Linux, which decide whether autocast pays."""
-    if not sys.platform.startswith("linux"):
-        return None
-    with open("/proc/cpuinfo") as f:
-        return sorted({w for w in f.read().split() if "bf16" in w or w.startswith("amx")})
 
 
 if __name__ == "__main__":

@@ -12,8 +12,10 @@ Three models train on the same env with the same n_envs and n_steps:
 - with ``--bfloat16``, also InfoNavA2C with ``autocast="bfloat16"`` (its passes of training in bfloat16).
 
 The repeats alternate between the models so that a slow phase of a shared machine hits all alike; the
-report is the median samples/s of each, the ratios, the split of InfoNavA2C's time (env, acting forward,
-training forward, backward, optimizer, replay, the rest) and the rollout buffers' bytes per transition.
+report is the median samples/s of each, the ratios of the medians and the medians of each repeat's ratios (the
+steadier of the two where the machine's speed changes from one repeat to the next), the split of InfoNavA2C's
+time (env, acting forward, training forward, backward, optimizer, replay, the rest), the rollout buffers' bytes per
+transition and the CPU.
 ``--algo-kwargs`` passes InfoNavA2C's own settings (replay, the visibility term); the SB3 models have no
 counterpart, so with replay the ratio compares unequal work per sample: what a default run pays against
 plain A2C.
@@ -29,6 +31,7 @@ import sys
 import time
 
 import torch as th
+from _machine import describe_cpu  # benchmarks/_machine.py (the script's folder)
 from stable_baselines3 import A2C
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
@@ -96,6 +99,8 @@ def main() -> None:
     }
     batch = args.n_envs * args.n_steps
     steps = max(batch, args.steps // batch * batch)
+    cpu = describe_cpu()
+    print(f"CPU: {cpu['model']}, {cpu['cores']} cores, L3 {cpu['l3_cache']}, bfloat16 features {cpu['bf16_flags']}")
     print(
         f"{args.env} at {args.resolution}x{args.resolution}, {args.n_envs} envs ({vec_env_cls.__name__}), "
         f"n_steps {args.n_steps}, encoder {args.encoder!r}, {args.threads} torch threads, device {args.device}; "
@@ -118,15 +123,19 @@ def main() -> None:
             rates[name].append(steps / (time.perf_counter() - t0))
 
     medians = {name: statistics.median(r) for name, r in rates.items()}
-    ratios = {f"{a} / {b}": medians[a] / medians[b] for a in ours for b in models if b not in ours}
+    pairs = [(a, b) for a in ours for b in models if b not in ours]
     if args.bfloat16:
-        ratios["InfoNavA2C-bf16 / InfoNavA2C"] = medians["InfoNavA2C-bf16"] / medians["InfoNavA2C"]
+        pairs.append(("InfoNavA2C-bf16", "InfoNavA2C"))
+    ratios = {f"{a} / {b}": medians[a] / medians[b] for a, b in pairs}
+    # a shared machine's speed changes within seconds (up to 2x here): each repeat's models ran back to back, so the
+    # ratio within a repeat compares them in the same phase, and their median is the steadier measure
+    paired = {f"{a} / {b}": statistics.median(x / y for x, y in zip(rates[a], rates[b])) for a, b in pairs}
     buffers = {name: rollout_bytes_per_transition(model.rollout_buffer) for name, model in models.items()}
     print("training samples/s (median of repeats; all repeats):")
     for name in models:
         print(f"  {name:15s} {medians[name]:8.1f}   [{', '.join(f'{r:.1f}' for r in rates[name])}]")
     for name, r in ratios.items():
-        print(f"  ratio {name}: {r:.2f}")
+        print(f"  ratio {name}: {r:.2f} (of the medians); {paired[name]:.2f} (the median of the repeats' ratios)")
     shares = {}
     for name, split in splits.items():
         total = split.pop("total")
@@ -141,6 +150,7 @@ def main() -> None:
                 "samples_per_s": rates,
                 "median": medians,
                 "ratios": ratios,
+                "paired_ratios": paired,
                 "time_split": shares["InfoNavA2C"],
                 **({"time_split_bf16": shares["InfoNavA2C-bf16"]} if args.bfloat16 else {}),
                 "cached_states_after_warmup": cached,
@@ -149,6 +159,7 @@ def main() -> None:
                 {
                     "command": "python benchmarks/bench_train.py " + shlex.join(sys.argv[1:]),
                     "args": vars(args),
+                    "cpu": cpu,
                     **results,
                     "bytes_per_transition": buffers,
                 },
