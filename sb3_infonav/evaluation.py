@@ -205,6 +205,8 @@ class ModelPolicy(EvalPolicy):
         within their total, stop's probability kept, after ``stop_threshold``); 1 samples them as the policy gives
         them. Above 1 fewer episodes run to the step limit (README "Results"). Another decoding rule to choose on
         validation houses.
+    :param latent_mean: an InfoNavPolicy acts on the posterior mean of z and samples only its actions (the paper
+        samples both); another decoding rule
     """
 
     def __init__(
@@ -215,10 +217,21 @@ class ModelPolicy(EvalPolicy):
         seed: int = 0,
         stop_threshold: float = 0.0,
         move_temperature: float = 1.0,
+        latent_mean: bool = False,
     ) -> None:
         self.model, self.deterministic, self.label, self.seed = model, deterministic, label, int(seed)
         self.stop_threshold = check_stop_threshold(stop_threshold)
         self.move_temperature = check_move_temperature(move_temperature)
+        if latent_mean:
+            if deterministic:
+                raise ValueError("latent_mean applies to sampled actions; deterministic=True takes the posterior mean anyway")
+            if not hasattr(model.policy, "latent_mean"):
+                raise ValueError(
+                    f"latent_mean needs a policy with a latent z (InfoNavPolicy); {type(model.policy).__name__} has none"
+                )
+        if hasattr(model.policy, "latent_mean"):
+            model.policy.latent_mean = bool(latent_mean)  # also turns off a rule an earlier evaluation of the model set
+        self.latent_mean = bool(latent_mean)
         for name, value, default in (
             ("stop_threshold", self.stop_threshold, 0.0),
             ("move_temperature", self.move_temperature, 1.0),

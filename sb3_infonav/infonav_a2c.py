@@ -338,11 +338,13 @@ class InfoNavA2C(A2C):
         deterministic: bool = False,
     ) -> tuple[Any, tuple[Any, ...] | None]:
         """:meth:`BaseAlgorithm.predict`, with the averaged parameters when ``ema_decay`` is set (and the decoding rules
-        set on ``model.policy``: its ``stop_threshold`` and ``move_temperature``)."""
+        set on ``model.policy``: its ``stop_threshold``, ``move_temperature`` and ``latent_mean``)."""
         policy = self.policy
         if self.ema_policy is not None:
             policy = self.ema_policy
             policy.stop_threshold, policy.move_temperature = self.policy.stop_threshold, self.policy.move_temperature
+            if hasattr(policy, "latent_mean"):
+                policy.latent_mean = self.policy.latent_mean
         return policy.predict(observation, state, episode_start, deterministic)
 
     def _setup_ema(self) -> None:

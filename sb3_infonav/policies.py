@@ -440,6 +440,23 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         )
         return data
 
+    @property
+    def latent_mean(self) -> bool:
+        """Whether ``predict`` with sampled actions takes z as the posterior mean (a decoding rule for deployment, not
+        saved with the model; rollouts always sample z, as the paper does). ``deterministic=True`` takes the mean
+        anyway."""
+        return self._latent_mean
+
+    @latent_mean.setter
+    def latent_mean(self, value: bool) -> None:
+        if not isinstance(value, (bool, np.bool_)):
+            raise TypeError(f"latent_mean must be True or False, got {value!r}")
+        if value and not self.mlp_extractor.stochastic:
+            raise ValueError("latent_mean needs a latent z; generator='deterministic' (Ours-NoGen) has none")
+        self._latent_mean = bool(value)
+
+    _latent_mean: bool = False
+
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         # as ActorCriticPolicy.forward, but the latent z follows `deterministic` too
         latent, _ = self.mlp_extractor(self.extract_features(obs), deterministic=deterministic)
@@ -447,8 +464,15 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         return actions, self.value_net(latent), log_prob
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        latent = self.mlp_extractor.forward_actor(self.extract_features(observation), deterministic=deterministic)
+        latent = self.mlp_extractor.forward_actor(
+            self.extract_features(observation), deterministic=deterministic or self._latent_mean
+        )
         return self._select_actions(self._get_action_dist_from_latent(latent), deterministic)
+
+    def get_distribution(self, obs: PyTorchObs) -> Any:
+        """The action distribution at ``obs``, with z sampled, or the posterior mean under :attr:`latent_mean`."""
+        latent = self.mlp_extractor.forward_actor(self.extract_features(obs), deterministic=self._latent_mean)
+        return self._get_action_dist_from_latent(latent)
 
     def evaluate_features(
         self, features: th.Tensor, actions: th.Tensor, oracle_actions: th.Tensor, target_state: th.Tensor | None = None

@@ -804,3 +804,80 @@ def test_policy_move_temperature_flattens_the_moves_in_predict_only(tasks, polic
     assert np.mean(averaged.predict(batch)[0] == 0) < 0.5
     with pytest.raises(ValueError, match=r"move_temperature must be a finite number > 0, got 0"):
         model.policy.move_temperature = 0
+
+
+# ---------------------------------------------------------------------------------------------- latent mean
+def test_latent_mean_acts_on_the_posterior_mean_in_predict_only(tasks):
+    """With latent_mean, predict() samples actions from the distribution at z = the posterior mean (the same
+    probabilities on every call); without it z is drawn each call. Rollouts draw z either way."""
+    import torch
+
+    from sb3_infonav import InfoNavA2C
+
+    kwargs = {"state_dim": 32, "latent_dim": 16, "controller_arch": [32]}
+    env = gym.make(ENV, resolution=RES, targets="all")
+    model = InfoNavA2C("MultiInputPolicy", env, n_steps=8, seed=0, device="cpu", policy_kwargs=kwargs)
+    model.learn(64)
+    policy = model.policy
+    policy.set_training_mode(False)
+    obs, _ = env.reset(options={"task": tasks[0]})
+    obs_t, _ = policy.obs_to_tensor({k: np.repeat(np.asarray(v)[None], 4, axis=0) for k, v in obs.items()})
+
+    def probs() -> torch.Tensor:
+        with torch.no_grad():
+            return policy.get_distribution(obs_t).distribution.probs
+
+    with torch.no_grad():
+        at_mean = policy._get_action_dist_from_latent(
+            policy.mlp_extractor.forward_actor(policy.extract_features(obs_t), deterministic=True)
+        ).distribution.probs
+    assert not torch.allclose(probs(), probs())  # z is sampled: every call moves the probabilities
+    policy.latent_mean = True
+    torch.testing.assert_close(probs(), at_mean)
+    torch.testing.assert_close(probs(), at_mean)
+    # predict() draws its actions from those probabilities: a seed gives the same actions as a draw from them
+    batch = {k: np.repeat(np.asarray(v)[None], 4, axis=0) for k, v in obs.items()}
+    torch.manual_seed(5)
+    drawn = model.predict(batch)[0]
+    torch.manual_seed(5)
+    assert np.array_equal(drawn, torch.multinomial(at_mean, 1)[:, 0].numpy())
+    with torch.no_grad():
+        rollout_latents = [policy.mlp_extractor(policy.extract_features(obs_t))[0] for _ in range(2)]
+    assert not torch.allclose(*rollout_latents)  # the rollouts' pass still samples z
+    with pytest.raises(TypeError, match="latent_mean must be True or False, got 1"):
+        policy.latent_mean = 1
+    nogen = InfoNavA2C("MultiInputPolicy", env, seed=0, device="cpu", policy_kwargs={**kwargs, "generator": "deterministic"})
+    with pytest.raises(ValueError, match="Ours-NoGen"):
+        nogen.policy.latent_mean = True
+
+
+def test_latent_mean_errors_and_record(tiny_model, task_file, tmp_path):
+    from stable_baselines3 import A2C
+
+    from sb3_infonav import InfoNavA2C
+
+    with pytest.raises(ValueError, match="needs a policy with a latent z"):
+        ModelPolicy(A2C.load(tiny_model, device="cpu"), latent_mean=True)
+    model = _tiny("infonav_a2c", gym.make(ENV, resolution=RES, targets="all"))
+    with pytest.raises(ValueError, match="deterministic=True takes the posterior mean anyway"):
+        ModelPolicy(model, deterministic=True, latent_mean=True)
+    model.save(tmp_path / "ours.zip")
+    tda3c = InfoNavA2C("TDA3CPolicy", gym.make(ENV, resolution=RES, targets="all"), seed=0, device="cpu",
+                       policy_kwargs={"state_dim": 32, "controller_arch": [32]})  # fmt: skip
+    tda3c.save(tmp_path / "tda3c.zip")
+    argv = ["evaluate", "--env", ENV, "--targets", "all", "--tasks", str(task_file), "--maps", "0"]
+    for extra, words in (
+        ([str(tmp_path / "tda3c.zip"), "--latent-mean"], "--latent-mean needs a model with a latent z (InfoNavPolicy)"),
+        ([str(tmp_path / "ours.zip"), "--latent-mean", "--deterministic"], "--deterministic"),
+        (["--policy", "oracle", "--latent-mean"], "--policy oracle"),
+    ):
+        with pytest.raises(SystemExit) as e:
+            main([*argv, "--out", str(tmp_path / "bad"), *extra])
+        assert words in str(e.value)
+    docs = {}
+    for rule in (False, True):
+        out = tmp_path / f"mean{int(rule)}"
+        assert main([*argv, str(tmp_path / "ours.zip"), "--out", str(out), *(["--latent-mean"] if rule else [])]) == 0
+        docs[rule] = json.loads((out / "metrics.json").read_text())
+        assert docs[rule]["config"]["latent_mean"] is rule
+    assert [e["task"] for e in docs[False]["episodes"]] == [e["task"] for e in docs[True]["episodes"]]

@@ -13,7 +13,7 @@ Writes under ``--out``:
     {"schema": "sb3-infonav/evaluation/v1",
      "label": <model file name without .zip> | "oracle" | "random",
      "config": {"env_id", "split", "targets", "policy", "model", "algo", "deterministic", "stop_threshold",
-                "move_temperature", "seed", "n_envs", "n_tasks", "tasks_file", "env_kwargs", "bin_width"},
+                "move_temperature", "latent_mean", "seed", "n_envs", "n_tasks", "tasks_file", "env_kwargs", "bin_width"},
      "summary": {"n_episodes", "sr", "spl", "n_long", "sr_long", "spl_long", "p", "cr",
                  "mean_path_length", "mean_shortest_path_length", "mean_collisions",
                  "mean_geodesic_distance", "mean_distance_to_goal", "mean_return",
@@ -101,6 +101,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         metavar="T",
         help="sample the movement actions at temperature T (their probabilities raised to 1/T, stop's kept; default "
         "1: as the policy gives them); above 1 fewer episodes run to the step limit. A decoding rule to choose on --split val",
+    )
+    p.add_argument(
+        "--latent-mean",
+        action="store_true",
+        help="act on the posterior mean of z and sample only the actions (an InfoNavPolicy; the paper samples both); "
+        "a decoding rule to choose on --split val",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of task sampling, of the random policy and of torch")
     p.add_argument("--device", default="auto", help="torch device of the model (default auto)")
@@ -211,6 +217,7 @@ def run(args: argparse.Namespace) -> int:
     for flag, changed in (
         ("--stop-threshold", args.stop_threshold > 0.0),
         ("--move-temperature", args.move_temperature != 1.0),
+        ("--latent-mean", args.latent_mean),
     ):
         if changed and (args.deterministic or policy_name != "model"):
             raise _fail(f"{flag} applies to a model's sampled actions; drop it with --deterministic or --policy oracle|random")
@@ -228,6 +235,16 @@ def run(args: argparse.Namespace) -> int:
             model = ev.load_model(args.model, args.algo, args.device)
         except (FileNotFoundError, ValueError, ImportError) as e:
             raise _fail(str(e)) from None
+        if args.latent_mean:
+            if not hasattr(model.policy, "latent_mean"):
+                raise _fail(
+                    f"--latent-mean needs a model with a latent z (InfoNavPolicy); {args.model} holds a "
+                    f"{type(model.policy).__name__}"
+                )
+            try:
+                model.policy.latent_mean = True
+            except ValueError as e:
+                raise _fail(f"--latent-mean: {e} ({args.model})") from None
         resolution = resolution or ev.model_resolution(model)
     split = None if args.split == "all" else args.split  # GraphNavEnv keeps every scene with split=None
     env_kwargs: dict[str, Any] = {**extra, "split": split, "targets": args.targets}
@@ -277,6 +294,7 @@ def run(args: argparse.Namespace) -> int:
         "deterministic": bool(args.deterministic),
         "stop_threshold": args.stop_threshold,
         "move_temperature": args.move_temperature,
+        "latent_mean": bool(args.latent_mean),
         "seed": args.seed,
         "n_envs": args.n_envs,
         "n_tasks": len(tasks),
@@ -298,6 +316,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             stop_threshold=args.stop_threshold,
             move_temperature=args.move_temperature,
+            latent_mean=args.latent_mean,
         )
 
     names = [policy_name] + ([n for n in ("oracle", "random") if n != policy_name] if args.baselines else [])
