@@ -121,18 +121,28 @@ def compare(
     seeds: list[int],
     n_resamples: int = 10000,
     metrics_file: str | Sequence[str] = METRICS_FILE,
+    metrics_file_b: str | Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Per target split and metric: each seed's values and margin (points), their mean and std, the paired t and p,
     and the bootstrap interval; and the best validation SR of each run from ``train_summary.json`` when present.
 
     :param metrics_file: the evaluation file of each record, or several (each task's value is their mean)
+    :param metrics_file_b: model b's, when they differ from a's (None: the same): the same runs evaluated under two
+        decoding rules, for example
     """
     if len(a_dirs) != len(b_dirs) or len(a_dirs) != len(seeds):
         raise ValueError("one directory of each model per seed")
-    files = [metrics_file] if isinstance(metrics_file, str) else list(metrics_file)
+
+    def as_list(f: str | Sequence[str]) -> list[str]:
+        return [f] if isinstance(f, str) else list(f)
+
+    files = as_list(metrics_file)
+    files_b = files if metrics_file_b is None else as_list(metrics_file_b)
     out: dict[str, Any] = {"seeds": seeds, "a": [str(d) for d in a_dirs], "b": [str(d) for d in b_dirs], "metrics": files}
+    if files_b != files:
+        out["metrics_b"] = files_b
     for targets in TARGETS:
-        docs = [(load_evaluations(x, targets, files), load_evaluations(y, targets, files)) for x, y in zip(a_dirs, b_dirs)]
+        docs = [(load_evaluations(x, targets, files), load_evaluations(y, targets, files_b)) for x, y in zip(a_dirs, b_dirs)]
         for (da, db), x, y in zip(docs, a_dirs, b_dirs):
             check_same_tasks(da[0], db[0], f"{x} and {y}, {targets} targets")
         for metric in METRICS:
@@ -218,6 +228,12 @@ def main() -> None:
         help="the evaluation file of each record, {targets} standing for known|novel (default %(default)s); several: "
         "each task's value is their mean",
     )
+    p.add_argument(
+        "--b-metrics",
+        nargs="+",
+        default=None,
+        help="model b's evaluation files, when they differ from --metrics (the same runs under another decoding rule)",
+    )
     p.add_argument("--json", type=Path, default=None, help="also write the comparison to this file")
     args = p.parse_args()
     sides = []
@@ -227,10 +243,10 @@ def main() -> None:
         name, pattern = spec.split("=", 1)
         sides.append((name, [Path(pattern.format(seed=s)) for s in args.seeds]))
     (name_a, dirs_a), (name_b, dirs_b) = sides
-    for pattern in args.metrics:
+    for pattern in [*args.metrics, *(args.b_metrics or [])]:
         if "{targets}" not in pattern:
-            raise SystemExit(f"--metrics must contain {{targets}}, got {pattern!r}")
-    result = compare(dirs_a, dirs_b, args.seeds, args.resamples, args.metrics)
+            raise SystemExit(f"--metrics and --b-metrics must contain {{targets}}, got {pattern!r}")
+    result = compare(dirs_a, dirs_b, args.seeds, args.resamples, args.metrics, args.b_metrics)
     result["names"] = [name_a, name_b]
     print(markdown(result, name_a, name_b))
     if args.json:

@@ -143,3 +143,23 @@ def test_several_evaluations_of_each_run_are_averaged_task_by_task(tmp_path):
         capture_output=True, text=True, check=True,
     )  # fmt: skip
     assert "| known | SR | 50.0 | 0.0 |" in proc.stdout
+
+
+def test_b_metrics_compare_two_evaluations_of_the_same_runs(tmp_path):
+    """--b-metrics: the same record under two decoding rules, each task paired with itself."""
+    d = _record(tmp_path / "r0", {"known": [1, 0, 0, 1], "novel": [0, 0, 1, 1]}, 0.5)
+    for t, s in (("known", [1, 1, 1, 1]), ("novel", [1, 0, 1, 1])):
+        episodes = [
+            {"task": {"scene": "SynthHouse11", "start": i}, "success": bool(x), "spl": 0.5 * x} for i, x in enumerate(s)
+        ]
+        (d / f"test_{t}_rule_metrics.json").write_text(json.dumps({"summary": {}, "episodes": episodes}))
+    result = _module().compare([d], [d], [0], n_resamples=200, metrics_file="test_{targets}_rule_metrics.json",
+                               metrics_file_b="test_{targets}_metrics.json")  # fmt: skip
+    assert result["known_sr"]["margin"] == [50.0] and result["novel_sr"]["margin"] == [25.0]
+    assert result["metrics_b"] == ["test_{targets}_metrics.json"]
+    out = subprocess.run(
+        [sys.executable, str(SCRIPT), "--a", f"rule={tmp_path}/r{{seed}}", "--b", f"plain={tmp_path}/r{{seed}}",
+         "--seeds", "0", "--metrics", "test_{targets}_rule_metrics.json", "--b-metrics", "test_{targets}_metrics.json"],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert "| known | SR | 100.0 | 50.0 | +50.0 |" in out.stdout
