@@ -222,15 +222,15 @@ class ModelPolicy(EvalPolicy):
         self.model, self.deterministic, self.label, self.seed = model, deterministic, label, int(seed)
         self.stop_threshold = check_stop_threshold(stop_threshold)
         self.move_temperature = check_move_temperature(move_temperature)
+        policy = getattr(model, "policy", None)
         if latent_mean:
             if deterministic:
                 raise ValueError("latent_mean applies to sampled actions; deterministic=True takes the posterior mean anyway")
-            if not hasattr(model.policy, "latent_mean"):
-                raise ValueError(
-                    f"latent_mean needs a policy with a latent z (InfoNavPolicy); {type(model.policy).__name__} has none"
-                )
-        if hasattr(model.policy, "latent_mean"):
-            model.policy.latent_mean = bool(latent_mean)  # also turns off a rule an earlier evaluation of the model set
+            if not hasattr(policy, "latent_mean"):
+                name = type(policy).__name__
+                raise ValueError(f"latent_mean needs a policy with a latent z (InfoNavPolicy); {name} has none")
+        if hasattr(policy, "latent_mean"):
+            policy.latent_mean = bool(latent_mean)  # also turns off a rule an earlier evaluation of the model set
         self.latent_mean = bool(latent_mean)
         for name, value, default in (
             ("stop_threshold", self.stop_threshold, 0.0),
