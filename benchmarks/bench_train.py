@@ -2,14 +2,17 @@
 
     python benchmarks/bench_train.py [--env InfoNav/SynthHouse-v0] [--n-envs 6] [--steps 1200] [--repeats 5] [--warmup N]
         [--policy-kwargs "dict(state_dim=256, latent_dim=128, controller_arch=(256, 128))"]
-        [--algo-kwargs "dict(replay_size=30000, replay_steps=4, visibility_coef=1.0)"] [--bfloat16] [--json FILE]
+        [--algo-kwargs "dict(replay_size=30000, replay_steps=4, visibility_coef=1.0)"] [--bfloat16] [--reencode]
+        [--json FILE]
 
 Three models train on the same env with the same n_envs and n_steps:
 - InfoNavA2C with InfoNavPolicy and its full loss (f also encodes x^gt_{t+1}, and each distinct image of a
   batch once);
 - SB3's ``A2C("MultiInputPolicy")``: NatureCNN per image key (CombinedExtractor), SB3's own buffer;
 - SB3's A2C with TDA3CPolicy (the same f as InfoNavA2C, fusion and controller without imagination);
-- with ``--bfloat16``, also InfoNavA2C with ``autocast="bfloat16"`` (its passes of training in bfloat16).
+- with ``--bfloat16``, also InfoNavA2C with ``autocast="bfloat16"`` (its passes of training in bfloat16);
+- with ``--reencode``, also InfoNavA2C with a frozen f's training pass looking the rollout's images up again
+  rather than reading the features the rollout buffer kept from acting (the same losses and gradients).
 
 The repeats alternate between the models so that a slow phase of a shared machine hits all alike; the
 report is the median samples/s of each, the ratios of the medians and the medians of each repeat's ratios (the
@@ -63,6 +66,12 @@ def main() -> None:
     )
     p.add_argument("--threads", type=int, default=2, help="torch threads")
     p.add_argument("--bfloat16", action="store_true", help="also time InfoNavA2C with autocast='bfloat16'")
+    p.add_argument(
+        "--reencode",
+        action="store_true",
+        help="also time InfoNavA2C with its frozen f looking each rollout's images up again in the training pass, "
+        "as before the rollout buffer kept the acting pass's features",
+    )
     p.add_argument("--subproc", action="store_true", help="SubprocVecEnv instead of DummyVecEnv")
     p.add_argument("--device", default="cpu")
     p.add_argument("--json", help="also write the results to this file")
@@ -94,9 +103,20 @@ def main() -> None:
             if args.bfloat16
             else {}
         ),
+        **(
+            {
+                "InfoNavA2C-reencode": InfoNavA2C(
+                    "MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **{**common, **algo_kwargs}
+                )
+            }
+            if args.reencode
+            else {}
+        ),
         "A2C-MultiInput": A2C("MultiInputPolicy", env(), **common),
         "A2C-TDA3C": A2C(TDA3CPolicy, env(), policy_kwargs={"encoder": args.encoder, **tda3c_kwargs}, **common),
     }
+    if args.reencode:
+        models["InfoNavA2C-reencode"].rollout_buffer.keep_features(None)
     batch = args.n_envs * args.n_steps
     steps = max(batch, args.steps // batch * batch)
     cpu = describe_cpu()
@@ -126,6 +146,8 @@ def main() -> None:
     pairs = [(a, b) for a in ours for b in models if b not in ours]
     if args.bfloat16:
         pairs.append(("InfoNavA2C-bf16", "InfoNavA2C"))
+    if args.reencode:
+        pairs.append(("InfoNavA2C", "InfoNavA2C-reencode"))
     ratios = {f"{a} / {b}": medians[a] / medians[b] for a, b in pairs}
     # a shared machine's speed changes within seconds (up to 2x here): each repeat's models ran back to back, so the
     # ratio within a repeat compares them in the same phase, and their median is the steadier measure
@@ -153,6 +175,7 @@ def main() -> None:
                 "paired_ratios": paired,
                 "time_split": shares["InfoNavA2C"],
                 **({"time_split_bf16": shares["InfoNavA2C-bf16"]} if args.bfloat16 else {}),
+                **({"time_split_reencode": shares["InfoNavA2C-reencode"]} if args.reencode else {}),
                 "cached_states_after_warmup": cached,
             }
             json.dump(
@@ -184,7 +207,9 @@ def time_split(model: InfoNavA2C) -> dict[str, float]:
         return wrapper
 
     model.env.step = timed(model.env.step, "env")
-    model.policy.forward = timed(model.policy.forward, "acting forward")
+    # a rollout step runs policy.forward, or the same two halves apart where the buffer keeps the features
+    model.policy.extract_features = timed(model.policy.extract_features, "acting forward")
+    model.policy.act_on_features = timed(model.policy.act_on_features, "acting forward")
     model.loss_terms = timed(model.loss_terms, "training forward")
     step = model.policy.optimizer.step
     model.policy.optimizer.step = timed(step, "optimizer")

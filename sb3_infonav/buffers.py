@@ -27,6 +27,7 @@ class InfoNavRolloutBufferSamples(NamedTuple):
     oracle_shortest_actions: th.Tensor  # bitmask of every shortest first action, long (1 << a^gt_t without the info key)
     goal_in_views: th.Tensor  # bitmask of the views showing the goal object, long, -1 where the env does not say
     goal_set_in_views: th.Tensor  # bitmask of the views facing which a stop succeeds, long, -1 where the env does not say
+    features: th.Tensor | None = None  # the extractor's features of the observations, where the buffer keeps them
 
 
 class InfoNavRolloutBuffer(DictRolloutBuffer):
@@ -60,6 +61,7 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             raise ValueError(
                 f"InfoNavRolloutBuffer needs a Dict observation space with a view_0 image, got {observation_space}"
             )
+        self.features_dim: int | None = None  # set by keep_features
         self.view_shape = tuple(observation_space["view_0"].shape)  # type: ignore[arg-type]
         c, h, w = self.view_shape
         self._channel_last_shape = (h, w, c)
@@ -78,14 +80,37 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
         self.goal_in_views = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
         self.goal_set_in_views = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
         self.oracle_next_views = np.zeros((self.buffer_size, self.n_envs, *self.view_shape), dtype=np.uint8)
+        dim = self.features_dim
+        self.features = None if dim is None else np.zeros((self.buffer_size, self.n_envs, dim), dtype=np.float32)
 
-    def add(self, *args: Any, infos: Sequence[dict[str, Any]] | None = None, **kwargs: Any) -> None:
+    def keep_features(self, features_dim: int | None) -> None:
+        """Also store each observation's features (float32, ``features_dim`` of them; None: store none), for a
+        policy whose features do not change within a rollout: the training pass then reads them instead of encoding
+        the observations again. Takes effect at the next :meth:`reset`."""
+        if features_dim is not None and features_dim < 1:
+            raise ValueError(f"features_dim must be a positive size or None, got {features_dim}")
+        self.features_dim = features_dim
+
+    def add(
+        self,
+        *args: Any,
+        infos: Sequence[dict[str, Any]] | None = None,
+        features: th.Tensor | None = None,
+        **kwargs: Any,
+    ) -> None:
         """Store a transition and, from the step infos, the oracle labels of the state it was taken in.
 
         :param args: as for :meth:`DictRolloutBuffer.add` (obs, action, reward, episode_start, value, log_prob)
         :param infos: the infos of the step; an env whose info lacks the labels leaves a^gt_t = -1 (masked)
+        :param features: the observations' features, (n_envs, features_dim), where the buffer keeps them
         :param kwargs: as for :meth:`DictRolloutBuffer.add`
         """
+        if self.features is not None:
+            if features is None:
+                raise ValueError(
+                    f"this buffer keeps the observations' features (keep_features({self.features_dim})): pass features="
+                )
+            self.features[self.pos] = features.detach().cpu().numpy()
         if infos is not None:
             for i, info in enumerate(infos):
                 label = info.get("oracle_action")
@@ -120,6 +145,8 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             self.goal_in_views = self.swap_and_flatten(self.goal_in_views)
             self.goal_set_in_views = self.swap_and_flatten(self.goal_set_in_views)
             self.oracle_next_views = self.swap_and_flatten(self.oracle_next_views)
+            if self.features is not None:
+                self.features = self.swap_and_flatten(self.features)
         yield from super().get(batch_size)  # type: ignore[misc]
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> InfoNavRolloutBufferSamples:  # type: ignore[override]
@@ -130,6 +157,7 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             oracle_shortest_actions=self.to_torch(self.oracle_shortest_actions[batch_inds].flatten()),
             goal_in_views=self.to_torch(self.goal_in_views[batch_inds].flatten()),
             goal_set_in_views=self.to_torch(self.goal_set_in_views[batch_inds].flatten()),
+            features=None if self.features is None else self.to_torch(self.features[batch_inds]),
         )
 
     @property

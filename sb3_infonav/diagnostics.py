@@ -26,6 +26,8 @@ def _cat(parts: Sequence[InfoNavRolloutBufferSamples]) -> InfoNavRolloutBufferSa
         values = [getattr(p, name) for p in parts]
         if isinstance(values[0], dict):
             fields[name] = {k: th.cat([v[k] for v in values]) for k in values[0]}
+        elif values[0] is None:  # a field the buffer does not fill (the features of a trained f)
+            fields[name] = None
         else:
             fields[name] = th.cat(values)
     return InfoNavRolloutBufferSamples(**fields)
@@ -35,7 +37,10 @@ def _index(samples: InfoNavRolloutBufferSamples, idx: th.Tensor) -> InfoNavRollo
     fields = {}
     for name in InfoNavRolloutBufferSamples._fields:
         value = getattr(samples, name)
-        fields[name] = {k: v[idx] for k, v in value.items()} if isinstance(value, dict) else value[idx]
+        if isinstance(value, dict):
+            fields[name] = {k: v[idx] for k, v in value.items()}
+        else:
+            fields[name] = None if value is None else value[idx]
     return InfoNavRolloutBufferSamples(**fields)
 
 

@@ -385,6 +385,10 @@ class InfoNavA2C(A2C):
                 "InfoNavA2C needs a policy with evaluate_labelled() (InfoNavPolicy, TDA3CPolicy), "
                 f"got {type(self.policy).__name__}"
             )
+        if getattr(self.policy.features_extractor, "features_fixed", False):
+            # a frozen f: the training pass reads the features the rollout computed, and f encodes only x^gt_{t+1}
+            self.rollout_buffer.keep_features(self.policy.features_extractor.features_dim)
+            self.rollout_buffer.reset()
         if self.goal_set_coef and not getattr(self.policy, "goal_set_head", False):
             raise ValueError(
                 f"goal_set_coef={self.goal_set_coef} trains the policy's goal-set head, which it has not: "
@@ -422,6 +426,7 @@ class InfoNavA2C(A2C):
 
         n_steps = 0
         rollout_buffer.reset()
+        keep_features = rollout_buffer.features is not None
         callback.on_rollout_start()
 
         # one autocast context for the whole rollout: the parameters do not change within it, and autocast keeps their
@@ -430,7 +435,11 @@ class InfoNavA2C(A2C):
             while n_steps < n_rollout_steps:
                 with th.no_grad():
                     obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
-                    actions, values, log_probs = self.policy(obs_tensor)
+                    features = self.policy.extract_features(obs_tensor) if keep_features else None  # type: ignore[arg-type]
+                    if features is None:
+                        actions, values, log_probs = self.policy(obs_tensor)
+                    else:  # what policy(obs_tensor) computes, keeping the features for the training pass
+                        actions, values, log_probs = self.policy.act_on_features(features)  # type: ignore[operator]
                 values, log_probs = values.float(), log_probs.float()
                 actions = actions.cpu().numpy()
 
@@ -465,7 +474,16 @@ class InfoNavA2C(A2C):
 
                 # the infos of step(a_t) label s_t, i.e. self._last_obs (GraphNavEnv: "the label belongs to the state
                 # in which the agent acted"), also on a terminal step, where new_obs is already the next episode's
-                rollout_buffer.add(self._last_obs, actions, rewards, self._last_episode_starts, values, log_probs, infos=infos)  # type: ignore[arg-type]
+                rollout_buffer.add(
+                    self._last_obs,  # type: ignore[arg-type]
+                    actions,
+                    rewards,
+                    self._last_episode_starts,  # type: ignore[arg-type]
+                    values,
+                    log_probs,
+                    infos=infos,
+                    features=features,
+                )
                 self._last_obs = new_obs  # type: ignore[assignment]
                 self._last_episode_starts = dones
 
@@ -504,6 +522,7 @@ class InfoNavA2C(A2C):
                 a_gt,
                 batch.oracle_next_views if self.recon_coef else None,
                 detach_target=self.detach_recon_target,
+                features=batch.features,
             )
         out = out.float() if self.autocast else out
         values = out.values.flatten()
@@ -684,7 +703,7 @@ class InfoNavA2C(A2C):
         assert self.replay is not None
         with th.no_grad():
             features, target_states = self.policy.encode_labelled(
-                batch.observations, batch.oracle_next_views if self.recon_coef else None
+                batch.observations, batch.oracle_next_views if self.recon_coef else None, batch.features
             )
         self.replay.add(features, target_states, batch)
         if len(self.replay) < self.replay_batch_size:

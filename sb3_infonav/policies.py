@@ -159,6 +159,14 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self._select_actions(self.get_distribution(observation), deterministic)
 
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        return self.act_on_features(self.extract_features(obs), deterministic)
+
+    def act_on_features(self, features: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """A rollout step's actions, values and log-probabilities from the extractor's features (what
+        ``forward`` computes after f; InfoNavA2C calls the two apart to keep the features of a frozen f)."""
+        raise NotImplementedError
+
     def _act(self, latent: th.Tensor, deterministic: bool) -> tuple[th.Tensor, th.Tensor]:
         """A rollout step's actions and their log-probabilities from the controller's latent: what SB3's
         CategoricalDistribution computes (the same normalized logits, softmax and multinomial draw), without building
@@ -260,15 +268,19 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         return super().predict(observation, state, episode_start, deterministic)
 
     def encode_labelled(
-        self, obs: PyTorchObs, oracle_next_views: th.Tensor | None = None
+        self, obs: PyTorchObs, oracle_next_views: th.Tensor | None = None, features: th.Tensor | None = None
     ) -> tuple[th.Tensor, th.Tensor | None]:
         """The features of a stored batch and, from the same pass of f, f(x^gt_{t+1}) (None without next views).
 
         :param obs: observations as stored in the rollout buffer
         :param oracle_next_views: x^gt_{t+1} stored like ``view_0`` (uint8, channel-first), or None
+        :param features: the batch's features as the rollout stored them (see
+            :attr:`~sb3_infonav.torch_layers.InfoNavExtractor.features_fixed`): then f encodes only x^gt_{t+1}
         """
         extra = None if oracle_next_views is None else self._preprocess_image(oracle_next_views)
-        return self.features_extractor.encode(self.preprocess(obs), extra)  # type: ignore[arg-type]
+        if features is None:
+            return self.features_extractor.encode(self.preprocess(obs), extra)  # type: ignore[arg-type]
+        return features, None if extra is None else self.features_extractor.encode_images(extra)
 
     def evaluate_labelled(
         self,
@@ -277,6 +289,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         oracle_actions: th.Tensor,
         oracle_next_views: th.Tensor | None = None,
         detach_target: bool = True,
+        features: th.Tensor | None = None,
     ) -> LabelledEvaluation:
         """The training pass: f runs once over the views, the target and the oracle next views together, then
         :meth:`evaluate_features`.
@@ -287,8 +300,9 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         :param oracle_next_views: x^gt_{t+1} stored like ``view_0`` (uint8, channel-first); None skips f(x^gt_{t+1})
         :param detach_target: stop the gradient at f(x^gt_{t+1}), so that the reconstruction moves s_{t+1}
             towards the state of the true next view and not f towards the generated state
+        :param features: the batch's features as the rollout stored them, or None (see :meth:`encode_labelled`)
         """
-        features, target_state = self.encode_labelled(obs, oracle_next_views)
+        features, target_state = self.encode_labelled(obs, oracle_next_views, features)
         if target_state is not None and detach_target:
             target_state = target_state.detach()
         return self.evaluate_features(features, actions, oracle_actions, target_state)
@@ -457,9 +471,9 @@ class InfoNavPolicy(_SharedEncoderPolicy):
 
     _latent_mean: bool = False
 
-    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    def act_on_features(self, features: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         # as ActorCriticPolicy.forward, but the latent z follows `deterministic` too
-        latent, _ = self.mlp_extractor(self.extract_features(obs), deterministic=deterministic)
+        latent, _ = self.mlp_extractor(features, deterministic=deterministic)
         actions, log_prob = self._act(latent, deterministic)
         return actions, self.value_net(latent), log_prob
 
@@ -549,8 +563,8 @@ class TDA3CPolicy(_SharedEncoderPolicy):
         data.update(n_views=self.n_views)
         return data
 
-    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        latent = self.mlp_extractor.forward_actor(self.extract_features(obs))
+    def act_on_features(self, features: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        latent = self.mlp_extractor.forward_actor(features)
         actions, log_prob = self._act(latent, deterministic)
         return actions, self.value_net(latent), log_prob
 

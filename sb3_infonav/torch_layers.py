@@ -312,9 +312,7 @@ class InfoNavExtractor(BaseFeaturesExtractor):
             images.append(obs["target"])
         if extra_images is not None:
             images.append(extra_images)
-        batch = th.cat(images)
-        encoded = self._encode_frozen(batch) if self.frozen else encode_distinct(self.state_of, batch)
-        states = list(encoded.split(images[0].shape[0]))
+        states = list(self.encode_images(th.cat(images)).split(images[0].shape[0]))
         extra = states.pop() if extra_images is not None else None
         if self.goal_embedding is not None:
             states.append(self.goal_embedding(obs["target"]))
@@ -323,6 +321,18 @@ class InfoNavExtractor(BaseFeaturesExtractor):
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:  # type: ignore[override]
         return self.encode(observations)[0]
+
+    def encode_images(self, images: th.Tensor) -> th.Tensor:
+        """The state of each preprocessed image (:meth:`state_of`): from the cache of a frozen f, else each distinct
+        image encoded once."""
+        return self._encode_frozen(images) if self.frozen else encode_distinct(self.state_of, images)
+
+    @property
+    def features_fixed(self) -> bool:
+        """Whether the features of an observation depend on no trained parameter (a frozen f and an image target):
+        then a rollout's acting-time features are exactly those of its training pass, and the rollout buffer keeps
+        them rather than have f look its images up again."""
+        return self.frozen and self.goal_embedding is None
 
     def state_of(self, images: th.Tensor) -> th.Tensor:
         """The state of each preprocessed image: f(x), with its thumbnail appended when ``thumbnail`` > 0."""

@@ -195,3 +195,35 @@ def test_a_saved_replay_comes_back_whole_into_a_loaded_model_and_a_mismatch_is_n
         make_model().load_replay_buffer(tmp_path / "replay.pt")
     with pytest.raises(ValueError, match="nothing to save"):
         make_model().save_replay_buffer(tmp_path / "none.pt")
+
+
+@pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
+def test_a_frozen_f_trains_on_the_rollouts_features_as_on_its_observations_with_a_sixth_of_the_lookups(policy):
+    # with a frozen f the rollout buffer keeps the acting pass's features, and the training pass and the replay read
+    # them: the same parameters after three updates, bit for bit, with f looking up only x^gt_{t+1} after acting
+    def trained(keep: bool):
+        model = make_model(policy, replay_size=1000, replay_steps=2, replay_batch_size=16, recon_coef=0.01)
+        extractor = model.policy.features_extractor
+        assert model.rollout_buffer.features_dim == extractor.features_dim
+        if not keep:
+            model.rollout_buffer.keep_features(None)
+        looked_up = []
+        encode_frozen = extractor._encode_frozen
+        extractor._encode_frozen = lambda images: looked_up.append(len(images)) or encode_frozen(images)
+        model.learn(3 * 16)  # 3 rollouts of 2 envs x 8 steps
+        return model, sum(looked_up)
+
+    kept, kept_lookups = trained(keep=True)
+    batch = next(kept.rollout_buffer.get(batch_size=None))
+    assert batch.features is not None
+    th.testing.assert_close(batch.features, kept.policy.extract_features(batch.observations), rtol=0, atol=0)
+    again, again_lookups = trained(keep=False)
+    assert next(again.rollout_buffer.get(batch_size=None)).features is None
+    for (name, p), q in zip(kept.policy.named_parameters(), again.policy.parameters()):
+        th.testing.assert_close(p, q, rtol=0, atol=0, msg=name)
+    # acting looks up the 4 views and the target of each of the 48 states (and the last states' values); the training
+    # pass and the replay's intake then look up x^gt_{t+1} alone, where they looked up all 6 images again
+    acting = kept_lookups - 2 * 48
+    assert again_lookups - acting == 2 * 48 * 6
+    with pytest.raises(ValueError, match="features_dim must be a positive size"):
+        kept.rollout_buffer.keep_features(0)
