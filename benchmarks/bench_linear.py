@@ -45,7 +45,9 @@ def acting_layers(policy: nn.Module, obs) -> list[tuple[str, int, int, int]]:
     seen: list[tuple[str, int, int, int]] = []
 
     def hook(module: nn.Linear, inputs, _output) -> None:
-        seen.append((names[module], module.in_features, module.out_features, inputs[0].reshape(-1, module.in_features).shape[0]))
+        seen.append(
+            (names[module], module.in_features, module.out_features, inputs[0].reshape(-1, module.in_features).shape[0])
+        )
 
     handles = [m.register_forward_hook(hook) for m in policy.modules() if isinstance(m, nn.Linear)]
     try:
@@ -100,7 +102,15 @@ def main() -> None:
                     us[v].append(1e6 * (time.perf_counter() - t0) / args.calls)
             med = {v: statistics.median(t) for v, t in us.items()}
             results.append(
-                dict(name=name, in_features=n_in, out_features=n_out, rows=rows, us=med, packed_equal=exact, weight_bytes=4 * n_in * n_out)
+                dict(
+                    name=name,
+                    in_features=n_in,
+                    out_features=n_out,
+                    rows=rows,
+                    us=med,
+                    packed_equal=exact,
+                    weight_bytes=4 * n_in * n_out,
+                )
             )
 
     cpu = describe_cpu()
@@ -121,8 +131,13 @@ def main() -> None:
     }
     print(f"all {len(results)} layers, {weights / 2**20:.1f} MB of float32 weights:")
     for v, s in summary.items():
-        print(f"  {v:18s} {s['us']:8.1f} µs   {s['gflop_per_s']:6.1f} GFLOP/s   weights read at {s['weight_gb_per_s']:5.1f} GB/s")
-    print(f"  the packed GEMM gives the same outputs bit for bit in {sum(r['packed_equal'] for r in results)} of {len(results)} layers")
+        print(
+            f"  {v:18s} {s['us']:8.1f} µs   {s['gflop_per_s']:6.1f} GFLOP/s   weights read at {s['weight_gb_per_s']:5.1f} GB/s"
+        )
+    print(
+        f"  the packed GEMM gives the same outputs bit for bit in {sum(r['packed_equal'] for r in results)} "
+        f"of {len(results)} layers"
+    )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(
