@@ -385,7 +385,7 @@ class InfoNavA2C(A2C):
                 "InfoNavA2C needs a policy with evaluate_labelled() (InfoNavPolicy, TDA3CPolicy), "
                 f"got {type(self.policy).__name__}"
             )
-        if getattr(self.policy.features_extractor, "features_fixed", False):
+        if getattr(self.policy.features_extractor, "features_fixed", False) and hasattr(self.policy, "act_on_features"):
             # a frozen f: the training pass reads the features the rollout computed, and f encodes only x^gt_{t+1}
             self.rollout_buffer.keep_features(self.policy.features_extractor.features_dim)
             self.rollout_buffer.reset()
