@@ -87,31 +87,14 @@ def main() -> None:
     def env():
         return make_vec_env(args.env, args.n_envs, seed=0, env_kwargs={"resolution": args.resolution}, vec_env_cls=vec_env_cls)
 
+    def infonav(**overrides) -> InfoNavA2C:
+        kwargs = {**common, **algo_kwargs, **overrides}
+        return InfoNavA2C("MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **kwargs)
+
     models = {
-        "InfoNavA2C": InfoNavA2C(
-            "MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **{**common, **algo_kwargs}
-        ),
-        **(
-            {
-                "InfoNavA2C-bf16": InfoNavA2C(
-                    "MultiInputPolicy",
-                    env(),
-                    policy_kwargs={"encoder": args.encoder, **extra},
-                    **{**common, **algo_kwargs, "autocast": "bfloat16"},
-                )
-            }
-            if args.bfloat16
-            else {}
-        ),
-        **(
-            {
-                "InfoNavA2C-reencode": InfoNavA2C(
-                    "MultiInputPolicy", env(), policy_kwargs={"encoder": args.encoder, **extra}, **{**common, **algo_kwargs}
-                )
-            }
-            if args.reencode
-            else {}
-        ),
+        "InfoNavA2C": infonav(),
+        **({"InfoNavA2C-bf16": infonav(autocast="bfloat16")} if args.bfloat16 else {}),
+        **({"InfoNavA2C-reencode": infonav()} if args.reencode else {}),
         "A2C-MultiInput": A2C("MultiInputPolicy", env(), **common),
         "A2C-TDA3C": A2C(TDA3CPolicy, env(), policy_kwargs={"encoder": args.encoder, **tda3c_kwargs}, **common),
     }
