@@ -19,6 +19,10 @@ the finite test list together. With few seeds both are wide.
 ``--metrics`` may name several evaluations of each record, such as the same runs evaluated with other sampling
 seeds (``sb3-infonav evaluate --seed S``): each task's value is then its mean over them (all must run the same
 tasks), which narrows the spread that sampling the actions adds to each run's score.
+
+``--episodes goal_visible`` (or ``goal_hidden``) compares on the tasks whose goal is visible (or not) in one of the
+4 start views only (each episode's ``goal_visible_at_start``): a property of the task, so both models are measured
+on the same subset of each seed's tasks.
 """
 
 from __future__ import annotations
@@ -40,6 +44,8 @@ METRICS = ("sr", "spl")
 
 
 METRICS_FILE = "test_{targets}_metrics.json"
+#: which test tasks a comparison reads: all, or those whose goal is (not) visible in one of the 4 start views
+EPISODES = ("all", "goal_visible", "goal_hidden")
 
 
 def load_record(directory: Path, targets: str, metrics_file: str = METRICS_FILE) -> dict[str, Any]:
@@ -61,6 +67,20 @@ def episode_values(doc: dict[str, Any], metric: str) -> np.ndarray:
     """Per-episode values of a metric: success (0/1) for ``sr``, the episode's SPL for ``spl``."""
     key = {"sr": "success", "spl": "spl"}[metric]
     return np.array([float(e[key]) for e in doc["episodes"]])
+
+
+def episode_mask(doc: dict[str, Any], episodes: str) -> np.ndarray:
+    """The episodes of an evaluation that ``episodes`` selects (one of :data:`EPISODES`), as a boolean mask."""
+    if episodes not in EPISODES:
+        raise ValueError(f"episodes must be one of {EPISODES}, got {episodes!r}")
+    if episodes == "all":
+        return np.ones(len(doc["episodes"]), dtype=bool)
+    if any("goal_visible_at_start" not in e for e in doc["episodes"]):
+        raise ValueError(
+            f"episodes={episodes!r} needs 'goal_visible_at_start' in every episode (sb3-infonav evaluate writes it)"
+        )
+    visible = np.array([bool(e["goal_visible_at_start"]) for e in doc["episodes"]])
+    return visible if episodes == "goal_visible" else ~visible
 
 
 def check_same_tasks(a: dict[str, Any], b: dict[str, Any], where: str) -> None:
@@ -122,6 +142,7 @@ def compare(
     n_resamples: int = 10000,
     metrics_file: str | Sequence[str] = METRICS_FILE,
     metrics_file_b: str | Sequence[str] | None = None,
+    episodes: str = "all",
 ) -> dict[str, Any]:
     """Per target split and metric: each seed's values and margin (points), their mean and std, the paired t and p,
     and the bootstrap interval; and the best validation SR of each run from ``train_summary.json`` when present.
@@ -129,6 +150,8 @@ def compare(
     :param metrics_file: the evaluation file of each record, or several (each task's value is their mean)
     :param metrics_file_b: model b's, when they differ from a's (None: the same): the same runs evaluated under two
         decoding rules, for example
+    :param episodes: the tasks compared (:data:`EPISODES`): all, or only those whose goal is visible, or not, in one
+        of the start views. The split is the task's, the same for both models, so the pairing holds
     """
     if len(a_dirs) != len(b_dirs) or len(a_dirs) != len(seeds):
         raise ValueError("one directory of each model per seed")
@@ -141,13 +164,18 @@ def compare(
     out: dict[str, Any] = {"seeds": seeds, "a": [str(d) for d in a_dirs], "b": [str(d) for d in b_dirs], "metrics": files}
     if files_b != files:
         out["metrics_b"] = files_b
+    if episodes != "all":
+        out["episodes"] = episodes
     for targets in TARGETS:
         docs = [(load_evaluations(x, targets, files), load_evaluations(y, targets, files_b)) for x, y in zip(a_dirs, b_dirs)]
         for (da, db), x, y in zip(docs, a_dirs, b_dirs):
             check_same_tasks(da[0], db[0], f"{x} and {y}, {targets} targets")
+        masks = [episode_mask(da[0], episodes) for da, _ in docs]
+        if episodes != "all":
+            out[f"{targets}_n_episodes"] = [int(m.sum()) for m in masks]
         for metric in METRICS:
-            va = [mean_episode_values(da, metric) for da, _ in docs]
-            vb = [mean_episode_values(db, metric) for _, db in docs]
+            va = [mean_episode_values(da, metric)[m] for (da, _), m in zip(docs, masks)]
+            vb = [mean_episode_values(db, metric)[m] for (_, db), m in zip(docs, masks)]
             per_a = np.array([100 * v.mean() for v in va])
             per_b = np.array([100 * v.mean() for v in vb])
             diffs = per_a - per_b
@@ -234,6 +262,13 @@ def main() -> None:
         default=None,
         help="model b's evaluation files, when they differ from --metrics (the same runs under another decoding rule)",
     )
+    p.add_argument(
+        "--episodes",
+        choices=EPISODES,
+        default="all",
+        help="compare on all test tasks (default), or only on those whose goal is visible (goal_visible) or not "
+        "(goal_hidden) in one of the 4 start views",
+    )
     p.add_argument("--json", type=Path, default=None, help="also write the comparison to this file")
     args = p.parse_args()
     sides = []
@@ -246,7 +281,7 @@ def main() -> None:
     for pattern in [*args.metrics, *(args.b_metrics or [])]:
         if "{targets}" not in pattern:
             raise SystemExit(f"--metrics and --b-metrics must contain {{targets}}, got {pattern!r}")
-    result = compare(dirs_a, dirs_b, args.seeds, args.resamples, args.metrics, args.b_metrics)
+    result = compare(dirs_a, dirs_b, args.seeds, args.resamples, args.metrics, args.b_metrics, args.episodes)
     result["names"] = [name_a, name_b]
     print(markdown(result, name_a, name_b))
     if args.json:

@@ -163,3 +163,32 @@ def test_b_metrics_compare_two_evaluations_of_the_same_runs(tmp_path):
         capture_output=True, text=True, check=True,
     )  # fmt: skip
     assert "| known | SR | 100.0 | 50.0 | +50.0 |" in out.stdout
+
+
+def test_a_margin_on_the_tasks_whose_goal_is_visible_reads_only_those(tmp_path):
+    rng = np.random.default_rng(1)
+    dirs, sr = {"a": [], "b": []}, {"a": [], "b": []}
+    for seed in range(3):
+        visible = rng.binomial(1, 0.4, size=50).astype(bool)
+        for side, p in (("a", 0.6), ("b", 0.3)):
+            s = {t: rng.binomial(1, p, size=50).tolist() for t in ("known", "novel")}
+            d = _record(tmp_path / f"{side}{seed}", s, 0.5)
+            for t in ("known", "novel"):  # the flag is the task's: the same in both records
+                f = d / f"test_{t}_metrics.json"
+                doc = json.loads(f.read_text())
+                for e, v in zip(doc["episodes"], visible):
+                    e["goal_visible_at_start"] = bool(v)
+                f.write_text(json.dumps(doc))
+            dirs[side].append(d)
+            sr[side].append(100 * np.mean(np.array(s["known"])[visible]))
+    result = _module().compare(dirs["a"], dirs["b"], [0, 1, 2], n_resamples=200, episodes="goal_visible")
+    assert result["known_sr"]["margin"] == pytest.approx(np.round(np.array(sr["a"]) - np.array(sr["b"]), 2))
+    hidden = _module().compare(dirs["a"], dirs["b"], [0, 1, 2], n_resamples=200, episodes="goal_hidden")
+    assert [v + h for v, h in zip(result["known_n_episodes"], hidden["known_n_episodes"])] == [50, 50, 50]
+
+
+def test_a_subset_of_records_without_the_visibility_flag_is_refused(tmp_path):
+    a = _record(tmp_path / "a0", {"known": [1, 0], "novel": [1, 1]}, 0.5)
+    b = _record(tmp_path / "b0", {"known": [1, 0], "novel": [0, 1]}, 0.5)
+    with pytest.raises(ValueError, match="goal_visible_at_start"):
+        _module().compare([a], [b], [0], episodes="goal_visible")
