@@ -222,6 +222,9 @@ def markdown(result: dict[str, Any], name_a: str, name_b: str) -> str:
         "| 95% bootstrap |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
+    if "episodes" in result:  # a subset of the tasks: say which, and how many a seed, above the table
+        counts = "; ".join(f"{t} {'/'.join(map(str, result[f'{t}_n_episodes']))}" for t in TARGETS)
+        lines.insert(0, f"Tasks: {result['episodes']} only ({counts} a seed)\n")
     n = len(result["seeds"])
     for targets in TARGETS:
         for metric in METRICS:

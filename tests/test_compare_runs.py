@@ -185,6 +185,11 @@ def test_a_margin_on_the_tasks_whose_goal_is_visible_reads_only_those(tmp_path):
     assert result["known_sr"]["margin"] == pytest.approx(np.round(np.array(sr["a"]) - np.array(sr["b"]), 2))
     hidden = _module().compare(dirs["a"], dirs["b"], [0, 1, 2], n_resamples=200, episodes="goal_hidden")
     assert [v + h for v, h in zip(result["known_n_episodes"], hidden["known_n_episodes"])] == [50, 50, 50]
+    assert (
+        _module()
+        .markdown(result, "A", "B")
+        .startswith(f"Tasks: goal_visible only (known {'/'.join(map(str, result['known_n_episodes']))}")
+    )
 
 
 def test_a_subset_of_records_without_the_visibility_flag_is_refused(tmp_path):
