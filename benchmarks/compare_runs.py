@@ -22,7 +22,9 @@ tasks), which narrows the spread that sampling the actions adds to each run's sc
 
 ``--episodes goal_visible`` (or ``goal_hidden``) compares on the tasks whose goal is visible (or not) in one of the
 4 start views only (each episode's ``goal_visible_at_start``): a property of the task, so both models are measured
-on the same subset of each seed's tasks.
+on the same subset of each seed's tasks. ``--scenes REGEX`` keeps the tasks whose scene name matches REGEX
+(for example ``"SynthHouseT.*"``, the test houses that the env kwarg ``test_houses`` adds, or ``"SynthHouse\d+"``,
+the dataset's own), alone or with ``--episodes``.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import shlex
 import sys
 from collections.abc import Sequence
@@ -81,6 +84,17 @@ def episode_mask(doc: dict[str, Any], episodes: str) -> np.ndarray:
         )
     visible = np.array([bool(e["goal_visible_at_start"]) for e in doc["episodes"]])
     return visible if episodes == "goal_visible" else ~visible
+
+
+def scene_mask(doc: dict[str, Any], scenes: str | None) -> np.ndarray:
+    """The episodes of an evaluation whose scene name matches the regular expression ``scenes`` in full."""
+    if scenes is None:
+        return np.ones(len(doc["episodes"]), dtype=bool)
+    try:
+        pattern = re.compile(scenes)
+    except re.error as e:
+        raise ValueError(f"scenes must be a regular expression, got {scenes!r} ({e})") from e
+    return np.array([pattern.fullmatch(e["task"]["scene"]) is not None for e in doc["episodes"]])
 
 
 def check_same_tasks(a: dict[str, Any], b: dict[str, Any], where: str) -> None:
@@ -143,6 +157,7 @@ def compare(
     metrics_file: str | Sequence[str] = METRICS_FILE,
     metrics_file_b: str | Sequence[str] | None = None,
     episodes: str = "all",
+    scenes: str | None = None,
 ) -> dict[str, Any]:
     """Per target split and metric: each seed's values and margin (points), their mean and std, the paired t and p,
     and the bootstrap interval; and the best validation SR of each run from ``train_summary.json`` when present.
@@ -152,6 +167,7 @@ def compare(
         decoding rules, for example
     :param episodes: the tasks compared (:data:`EPISODES`): all, or only those whose goal is visible, or not, in one
         of the start views. The split is the task's, the same for both models, so the pairing holds
+    :param scenes: a regular expression: only the tasks whose scene name matches it in full (None: every scene)
     """
     if len(a_dirs) != len(b_dirs) or len(a_dirs) != len(seeds):
         raise ValueError("one directory of each model per seed")
@@ -166,12 +182,17 @@ def compare(
         out["metrics_b"] = files_b
     if episodes != "all":
         out["episodes"] = episodes
+    if scenes is not None:
+        out["scenes"] = scenes
     for targets in TARGETS:
         docs = [(load_evaluations(x, targets, files), load_evaluations(y, targets, files_b)) for x, y in zip(a_dirs, b_dirs)]
         for (da, db), x, y in zip(docs, a_dirs, b_dirs):
             check_same_tasks(da[0], db[0], f"{x} and {y}, {targets} targets")
-        masks = [episode_mask(da[0], episodes) for da, _ in docs]
-        if episodes != "all":
+        masks = [episode_mask(da[0], episodes) & scene_mask(da[0], scenes) for da, _ in docs]
+        for m, x in zip(masks, a_dirs):
+            if not m.any():
+                raise ValueError(f"{x}, {targets} targets: no test task is left with episodes={episodes!r}, scenes={scenes!r}")
+        if episodes != "all" or scenes is not None:
             out[f"{targets}_n_episodes"] = [int(m.sum()) for m in masks]
         for metric in METRICS:
             va = [mean_episode_values(da, metric)[m] for (da, _), m in zip(docs, masks)]
@@ -222,9 +243,11 @@ def markdown(result: dict[str, Any], name_a: str, name_b: str) -> str:
         "| 95% bootstrap |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    if "episodes" in result:  # a subset of the tasks: say which, and how many a seed, above the table
+    if f"{TARGETS[0]}_n_episodes" in result:  # a subset of the tasks: say which, and how many a seed, above the table
         counts = "; ".join(f"{t} {'/'.join(map(str, result[f'{t}_n_episodes']))}" for t in TARGETS)
-        lines.insert(0, f"Tasks: {result['episodes']} only ({counts} a seed)\n")
+        which = [result["episodes"]] if "episodes" in result else []
+        which += [f"scenes {result['scenes']}"] if "scenes" in result else []
+        lines.insert(0, f"Tasks: {', '.join(which)} only ({counts} a seed)\n")
     n = len(result["seeds"])
     for targets in TARGETS:
         for metric in METRICS:
@@ -272,6 +295,12 @@ def main() -> None:
         help="compare on all test tasks (default), or only on those whose goal is visible (goal_visible) or not "
         "(goal_hidden) in one of the 4 start views",
     )
+    p.add_argument(
+        "--scenes",
+        default=None,
+        metavar="REGEX",
+        help='only the test tasks whose scene name matches REGEX, e.g. "SynthHouseT.*" (the added test houses)',
+    )
     p.add_argument("--json", type=Path, default=None, help="also write the comparison to this file")
     args = p.parse_args()
     sides = []
@@ -284,7 +313,7 @@ def main() -> None:
     for pattern in [*args.metrics, *(args.b_metrics or [])]:
         if "{targets}" not in pattern:
             raise SystemExit(f"--metrics and --b-metrics must contain {{targets}}, got {pattern!r}")
-    result = compare(dirs_a, dirs_b, args.seeds, args.resamples, args.metrics, args.b_metrics, args.episodes)
+    result = compare(dirs_a, dirs_b, args.seeds, args.resamples, args.metrics, args.b_metrics, args.episodes, args.scenes)
     result["names"] = [name_a, name_b]
     print(markdown(result, name_a, name_b))
     if args.json:

@@ -197,3 +197,28 @@ def test_a_subset_of_records_without_the_visibility_flag_is_refused(tmp_path):
     b = _record(tmp_path / "b0", {"known": [1, 0], "novel": [0, 1]}, 0.5)
     with pytest.raises(ValueError, match="goal_visible_at_start"):
         _module().compare([a], [b], [0], episodes="goal_visible")
+
+
+def test_a_margin_on_some_scenes_reads_only_their_tasks(tmp_path):
+    def record(directory, known, scenes):
+        directory.mkdir(parents=True)
+        for targets in ("known", "novel"):
+            episodes = [
+                {"task": {"scene": sc, "start": i}, "success": bool(x), "spl": 0.5 * x}
+                for i, (x, sc) in enumerate(zip(known, scenes))
+            ]
+            (directory / f"test_{targets}_metrics.json").write_text(json.dumps({"summary": {}, "episodes": episodes}))
+        return directory
+
+    scenes = ["SynthHouse11", "SynthHouseT1", "SynthHouseT201", "SynthHouse211"]
+    a = record(tmp_path / "a0", [1, 1, 1, 0], scenes)
+    b = record(tmp_path / "b0", [1, 0, 0, 1], scenes)
+    added = _module().compare([a], [b], [0], n_resamples=50, scenes="SynthHouseT.*")
+    assert added["known_sr"]["margin"] == [100.0] and added["known_n_episodes"] == [2]
+    own = _module().compare([a], [b], [0], n_resamples=50, scenes=r"SynthHouse\d+")
+    assert own["known_sr"]["margin"] == [-50.0] and own["known_n_episodes"] == [2]
+    assert _module().markdown(added, "A", "B").startswith("Tasks: scenes SynthHouseT.* only (known 2; novel 2 a seed)")
+    with pytest.raises(ValueError, match="no test task is left"):
+        _module().compare([a], [b], [0], scenes="FloorPlan.*")
+    with pytest.raises(ValueError, match="scenes must be a regular expression"):
+        _module().compare([a], [b], [0], scenes="(")

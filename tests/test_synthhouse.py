@@ -337,3 +337,24 @@ def test_default_dataset_and_its_task_lists():
             success.append(info["is_success"])
         assert np.mean(dist) >= 1.75 and np.mean(lengths) >= 10 and np.mean(np.array(lengths) >= 5) >= 0.81
         assert all(success)
+
+
+@pytest.mark.slow
+def test_added_test_houses_get_tasks_as_hard_as_the_committed_ones():
+    for targets in ("known", "novel"):
+        env = gym.make("InfoNav/SynthHouse-v0", split="test", targets=targets, test_houses=3).unwrapped
+        tasks = env.task_list
+        assert tasks[:250] == load_default_tasks("test", targets) and len(tasks) == 250 + 125
+        lengths, success = [], []
+        for i in range(250, len(tasks)):
+            info = env.reset(options={"task_index": i})[1]
+            assert env.scene.name.startswith("SynthHouseT")
+            lengths.append(info["shortest_path_length"])
+            done = False
+            while not done:
+                _, _, term, trunc, info = env.step(env.oracle_action())
+                done = term or trunc
+            success.append(info["is_success"])
+        # the committed lists' recipe: 15% short tasks; the mean length is the houses' (9.8-10.4 where the
+        # committed lists' is 10.3-10.4)
+        assert np.mean(lengths) >= 9.5 and np.mean(np.array(lengths) >= 5) >= 0.81 and all(success)

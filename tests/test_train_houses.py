@@ -10,12 +10,15 @@ import pytest
 
 import sb3_infonav  # noqa: F401  (env ids)
 from sb3_infonav._data import env_definition
+from sb3_infonav.scenes.synthhouse import dataset
 from sb3_infonav.scenes.synthhouse.dataset import (
     DEFINITION_ENV,
     check_train_houses,
+    extra_test_specs,
     extra_train_specs,
     house_specs,
     read_manifest,
+    sample_eval_tasks,
 )
 
 # four houses of one category: two train, one val, one test
@@ -78,3 +81,52 @@ def test_env_with_more_and_fewer_training_houses(tmp_path, monkeypatch):
     obs, info = env.reset(seed=0)
     assert (extra[0] / "manifest.json").stat().st_mtime_ns == stamp
     assert info["task"]["scene"] in {"SynthHouse1", "SynthHouse2", "SynthHouse5"}
+
+
+def test_added_test_houses_of_the_default_definition_are_apart_from_every_other_house():
+    defn = env_definition("synthhouse")
+    specs = extra_test_specs(6, defn)
+    assert len(specs) == 4 * 4 and {s.split for s in specs} == {"test"}
+    assert {"SynthHouseT1", "SynthHouseT4", "SynthHouseT201", "SynthHouseT404"} <= {s.name for s in specs}
+    # no training house, whatever train_houses, shares a seed (and so a layout) with an added test house
+    others = {s.seed for s in house_specs(defn) + extra_train_specs(95, defn)}
+    assert not others & {s.seed for s in specs}
+    assert extra_test_specs(2, defn) == [] and extra_test_specs(1, defn) == []
+    with pytest.raises(ValueError, match="test_houses=102: at most 101 test houses a category"):
+        extra_test_specs(102, defn)
+
+
+@pytest.mark.parametrize("bad", [0, 2.5, "6"])
+def test_bad_test_houses_are_refused(bad):
+    with pytest.raises(ValueError, match=r"test_houses must be a positive int \(test houses a category\)"):
+        gym.make("InfoNav/SynthHouse-v0", split="test", tasks=None, test_houses=bad)
+
+
+def test_env_with_added_test_houses_and_their_task_list(tmp_path, monkeypatch):
+    tiny = dict(TINY, tasks={"per_list": 20})
+    (tmp_path / "tiny.json").write_text(json.dumps(tiny))
+    monkeypatch.setenv(DEFINITION_ENV, str(tmp_path / "tiny.json"))
+    monkeypatch.setenv("SB3_INFONAV_DATA", str(tmp_path / "data"))
+
+    def env(**kwargs):
+        return gym.make("InfoNav/SynthHouse-v0", **kwargs).unwrapped
+
+    assert sorted(env(split="test", tasks=None)._runtimes) == ["SynthHouse4"]
+    assert sorted(env(split="test", tasks=None, test_houses=3)._runtimes) == ["SynthHouse4", "SynthHouseT1", "SynthHouseT2"]
+    assert sorted(env(split="train", tasks=None, test_houses=3)._runtimes) == ["SynthHouse1", "SynthHouse2"]
+    # a tiny definition has no committed list: stand one in, as the default dataset's committed list would be
+    house4 = env(split="test", tasks=None)._runtimes["SynthHouse4"].scene
+    committed = sample_eval_tasks([house4], tiny["goal_classes"], "known", 10, seed=1)
+    monkeypatch.setattr(dataset, "load_default_tasks", lambda split, targets, data_dir=None: committed)
+    tasks = env(split="test", test_houses=3).task_list
+    # the committed tasks first, then 20 a house for the added ones (as the list's 20 for the one house)
+    assert tasks[:10] == committed and len(tasks) == 10 + 40
+    assert {t.scene for t in tasks[10:]} == {"SynthHouseT1", "SynthHouseT2"}
+    assert [t.scene for t in tasks[10:14]] == ["SynthHouseT1", "SynthHouseT2"] * 2
+    # sampled once, cached, and the same list for every process that makes the env
+    cached = list((tmp_path / "data" / "synthhouse").glob("added-test-tasks-*-known.json"))
+    assert len(cached) == 1
+    stamp = cached[0].stat().st_mtime_ns
+    assert env(split="test", test_houses=3).task_list == tasks and cached[0].stat().st_mtime_ns == stamp
+    # as many houses as the dataset has: its committed list alone
+    assert env(split="test", test_houses=1).task_list == committed

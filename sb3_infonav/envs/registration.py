@@ -63,6 +63,7 @@ def make_synthhouse_env(
     tasks: Any = "default",
     data_dir: str | os.PathLike[str] | None = None,
     train_houses: int | None = None,
+    test_houses: int | None = None,
     **kwargs: Any,
 ) -> GraphNavEnv:
     """The embedded default dataset, SynthHouse, generated into the cache on first use.
@@ -75,6 +76,10 @@ def make_synthhouse_env(
     :param train_houses: training houses a category: fewer than the dataset's 8 keeps the first ones, more adds
         houses generated past house 12 by the same seed rule (the paper's AI2-THOR split has 20). Only the
         train split changes: val and test keep their houses and task lists, so one ``env_kwargs`` serves all three
+    :param test_houses: test houses a category: fewer than the dataset's 2 keeps the first ones, more adds unseen
+        houses (``SynthHouseT<n>``, seeded apart from every training house) and, with ``tasks="default"``, tasks
+        sampled for them by the committed lists' recipe after the committed tasks. Only the test split changes:
+        a tighter comparison of trained models, since the dataset's 8 test houses are few
     """
     # imported here: the generator is not needed to import the package
     from sb3_infonav.scenes.synthhouse.dataset import (
@@ -84,17 +89,27 @@ def make_synthhouse_env(
         definition,
         load_dataset,
         load_default_tasks,
+        select_test_houses,
         select_train_houses,
+        test_house_tasks,
     )
 
-    if isinstance(tasks, str) and tasks == "default":
+    default_tasks = isinstance(tasks, str) and tasks == "default"
+    if default_tasks:
         tasks = load_default_tasks(split, targets, data_dir) if split in EVAL_SPLITS and targets in TARGETS else None
     kwargs.setdefault("goal_classes", definition()["goal_classes"])
-    scenes = load_dataset(data_dir, split=split, modality=kwargs.get("modality", "rgb"))
+    modality = kwargs.get("modality", "rgb")
+    scenes = load_dataset(data_dir, split=split, modality=modality)
     if train_houses is not None:
         check_train_houses(train_houses)
         if split == "train":
-            scenes = select_train_houses(scenes, train_houses, modality=kwargs.get("modality", "rgb"))
+            scenes = select_train_houses(scenes, train_houses, modality=modality)
+    if test_houses is not None:
+        check_train_houses(test_houses, "test_houses")
+        if split == "test":
+            scenes = select_test_houses(scenes, test_houses, modality=modality)
+            if default_tasks and targets in TARGETS:
+                tasks = test_house_tasks(scenes, targets, data_dir)
     return GraphNavEnv(scenes, split=split, targets=targets, tasks=tasks, **kwargs)
 
 

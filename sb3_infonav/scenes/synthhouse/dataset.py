@@ -131,15 +131,56 @@ def extra_train_specs(train_houses: int, defn: dict[str, Any] | None = None) -> 
     return specs
 
 
+#: Added test houses are seeded from here on (seed * 10000 + EXTRA_TEST_SEED + number): past every house number of
+#: a definition and of :func:`extra_train_specs`, so that no training house is ever among them.
+EXTRA_TEST_SEED = 5000
+
+
+def extra_test_specs(test_houses: int, defn: dict[str, Any] | None = None) -> list[HouseSpec]:
+    """The test houses past the definition's, for ``test_houses`` houses a category in all.
+
+    They are named ``SynthHouseT<number>`` (numbered from 1 within each category, as the definition numbers its
+    houses) and seeded apart from every house the definition or ``train_houses`` can make, so they are unseen
+    whatever the training houses. The definition's test houses and their committed task lists stay as they are.
+
+    :param test_houses: test houses a category wanted, at least the definition's
+    :raises ValueError: when the names would run into the next category's numbers
+    """
+    defn = defn or definition()
+    lo, hi = defn["splits"]["test"]
+    extra = int(test_houses) - (hi - lo + 1)
+    if extra <= 0:
+        return []
+    offsets = {c: int(o) for c, o in defn["categories"].items()}
+    limit = {c: min((p - o for p in offsets.values() if p > o), default=10**6) - 1 for c, o in offsets.items()}
+    if extra > min(limit.values()):
+        raise ValueError(
+            f"test_houses={test_houses}: at most {min(limit.values()) + hi - lo + 1} test houses a category "
+            f"(categories {defn['categories']})"
+        )
+    base = int(defn["seed"]) * 10000 + EXTRA_TEST_SEED
+    taken = {s.seed for s in house_specs(defn)}
+    specs = [
+        HouseSpec(f"SynthHouseT{offset + i}", category, "test", base + offset + i)
+        for category, offset in offsets.items()
+        for i in range(1, extra + 1)
+    ]
+    if taken & {s.seed for s in specs}:  # only a definition with house numbers past EXTRA_TEST_SEED gets here
+        raise ValueError(f"test_houses={test_houses}: the added houses' seeds would repeat houses of the definition")
+    return specs
+
+
 def extra_train_dir(specs: Sequence[HouseSpec], config: SynthHouseConfig | None = None) -> Path:
-    """``data_root()/synthhouse/extra-<digest of the houses and settings>``: where extra training houses are cached."""
+    """``data_root()/synthhouse/extra-<digest of the houses and settings>``: where added training or test houses
+    are cached."""
     return data_root() / DATASET / f"extra-v{GENERATOR_VERSION}-{len(specs)}-{_digest(specs, config or SynthHouseConfig())}"
 
 
-def check_train_houses(train_houses: Any) -> int:
-    """``train_houses`` as an int, or a ValueError naming it."""
+def check_train_houses(train_houses: Any, kwarg: str = "train_houses") -> int:
+    """``train_houses`` (or the env kwarg named ``kwarg``) as an int, or a ValueError naming it."""
     if isinstance(train_houses, bool) or not isinstance(train_houses, (int, np.integer)) or train_houses < 1:
-        raise ValueError(f"train_houses must be a positive int (training houses a category), got {train_houses!r}")
+        what = kwarg.split("_")[0] + ("ing" if kwarg == "train_houses" else "")
+        raise ValueError(f"{kwarg} must be a positive int ({what} houses a category), got {train_houses!r}")
     return int(train_houses)
 
 
@@ -153,9 +194,66 @@ def select_train_houses(scenes: Sequence[SceneGraph], train_houses: int, modalit
     if not specs:
         categories = [s.category for s in scenes]  # in house order within each category
         return [s for i, s in enumerate(scenes) if categories[:i].count(s.category) < train_houses]
+    return list(scenes) + _added_houses(specs, modality)
+
+
+def _added_houses(specs: Sequence[HouseSpec], modality: str) -> list[SceneGraph]:
+    """The houses of ``specs``, generated into :func:`extra_train_dir` on first use."""
     config = config_for(modality)
     root = generate_dataset(extra_train_dir(specs, config), specs=specs, config=config)
-    return list(scenes) + load_dataset(root, modality=modality, generate=False)
+    return load_dataset(root, modality=modality, generate=False)
+
+
+def select_test_houses(scenes: Sequence[SceneGraph], test_houses: int, modality: str = "rgb") -> list[SceneGraph]:
+    """The test scenes for ``test_houses`` houses a category: the first of each category when that is at most the
+    dataset's, else all of them and the added houses of :func:`extra_test_specs`, generated on first use."""
+    test_houses = check_train_houses(test_houses, "test_houses")
+    specs = extra_test_specs(test_houses)
+    if not specs:
+        categories = [s.category for s in scenes]
+        return [s for i, s in enumerate(scenes) if categories[:i].count(s.category) < test_houses]
+    return list(scenes) + _added_houses(specs, modality)
+
+
+def test_house_tasks(scenes: Sequence[SceneGraph], targets: str, data_dir: str | os.PathLike[str] | None = None) -> list[NavTask]:
+    """The default task list of the test scenes that ``test_houses`` chose: the committed list's tasks in the
+    dataset's houses among them, then, for the added houses, tasks sampled by the same recipe at the same number a
+    house, with a seed of their own (cached beside the houses, so every worker replays the same list).
+
+    The committed tasks come first and in their order, so ``--episodes 250`` (or fewer) replays the committed list
+    when all the dataset's test houses are in.
+    """
+    names = {s.name for s in scenes}
+    tasks = [t for t in load_default_tasks("test", targets, data_dir) if t.scene in names]
+    added = [s for s in scenes if s.name.startswith("SynthHouseT")]
+    if not added:
+        return tasks
+    defn = definition()
+    lo, hi = defn["splits"]["test"]
+    params = defn.get("tasks", {})
+    n = round(int(params.get("per_list", 250)) * len(added) / ((hi - lo + 1) * len(defn["categories"])))
+    # the file's name holds all that the list depends on: the houses, their generator, the recipe
+    spec = json.dumps(
+        {"houses": sorted(s.name for s in added), "dataset": dataset_version(defn), "n": n, "params": params}, sort_keys=True
+    )
+    digest = hashlib.sha1(spec.encode()).hexdigest()[:8]
+    path = data_root() / DATASET / f"added-test-tasks-v{GENERATOR_VERSION}-{digest}-{targets}.json"
+    if path.is_file():
+        return tasks + load_tasks(json.loads(path.read_text())["tasks"])
+    extra = sample_eval_tasks(
+        added,
+        defn["goal_classes"],
+        targets,
+        n,
+        seed=int(defn["seed"]) + EXTRA_TEST_SEED + TARGETS.index(targets),
+        min_geodesic=float(params.get("min_geodesic", 0.0)),
+        max_geodesic=float(params.get("max_geodesic", 5.0)),
+        short_share=float(params.get("short_share", 0.15)),
+    )
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    save_tasks(extra, tmp, dataset=DATASET, split="test", targets=targets, added_houses=sorted(s.name for s in added))
+    os.replace(tmp, path)  # atomic: a worker that arrives meanwhile samples the same list and writes the same file
+    return tasks + extra
 
 
 #: The modalities of the dataset that ``modality="depth"`` or ``"semantic"`` asks for.
