@@ -23,7 +23,7 @@ tasks), which narrows the spread that sampling the actions adds to each run's sc
 ``--episodes goal_visible`` (or ``goal_hidden``) compares on the tasks whose goal is visible (or not) in one of the
 4 start views only (each episode's ``goal_visible_at_start``): a property of the task, so both models are measured
 on the same subset of each seed's tasks. ``--scenes REGEX`` keeps the tasks whose scene name matches REGEX
-(for example ``"SynthHouseT.*"``, the test houses that the env kwarg ``test_houses`` adds, or ``"SynthHouse\d+"``,
+(for example ``"SynthHouseT.*"``, the test houses that the env kwarg ``test_houses`` adds, or ``"SynthHouse\\d+"``,
 the dataset's own), alone or with ``--episodes``.
 """
 

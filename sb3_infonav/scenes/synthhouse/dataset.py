@@ -215,7 +215,9 @@ def select_test_houses(scenes: Sequence[SceneGraph], test_houses: int, modality:
     return list(scenes) + _added_houses(specs, modality)
 
 
-def test_house_tasks(scenes: Sequence[SceneGraph], targets: str, data_dir: str | os.PathLike[str] | None = None) -> list[NavTask]:
+def test_house_tasks(
+    scenes: Sequence[SceneGraph], targets: str, data_dir: str | os.PathLike[str] | None = None
+) -> list[NavTask]:
     """The default task list of the test scenes that ``test_houses`` chose: the committed list's tasks in the
     dataset's houses among them, then, for the added houses, tasks sampled by the same recipe at the same number a
     house, with a seed of their own (cached beside the houses, so every worker replays the same list).
