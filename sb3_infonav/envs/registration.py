@@ -91,7 +91,7 @@ def make_synthhouse_env(
         load_default_tasks,
         select_test_houses,
         select_train_houses,
-        test_house_tasks,
+        tasks_of_test_houses,
     )
 
     default_tasks = isinstance(tasks, str) and tasks == "default"
@@ -109,7 +109,7 @@ def make_synthhouse_env(
         if split == "test":
             scenes = select_test_houses(scenes, test_houses, modality=modality)
             if default_tasks and targets in TARGETS:
-                tasks = test_house_tasks(scenes, targets, data_dir)
+                tasks = tasks_of_test_houses(scenes, targets, data_dir)
     return GraphNavEnv(scenes, split=split, targets=targets, tasks=tasks, **kwargs)
 
 

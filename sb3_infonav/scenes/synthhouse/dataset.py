@@ -215,7 +215,7 @@ def select_test_houses(scenes: Sequence[SceneGraph], test_houses: int, modality:
     return list(scenes) + _added_houses(specs, modality)
 
 
-def test_house_tasks(
+def tasks_of_test_houses(
     scenes: Sequence[SceneGraph], targets: str, data_dir: str | os.PathLike[str] | None = None
 ) -> list[NavTask]:
     """The default task list of the test scenes that ``test_houses`` chose: the committed list's tasks in the
