@@ -25,6 +25,11 @@ tasks), which narrows the spread that sampling the actions adds to each run's sc
 on the same subset of each seed's tasks. ``--scenes REGEX`` keeps the tasks whose scene name matches REGEX
 (for example ``"SynthHouseT.*"``, the test houses that the env kwarg ``test_houses`` adds, or ``"SynthHouse\\d+"``,
 the dataset's own), alone or with ``--episodes``.
+
+``--spread`` splits the seed-to-seed spread of the margin: the part that a seed's finite test houses alone would
+give it (the variance over houses of the per-house margins, over the number of houses, averaged over seeds; it
+holds the tasks' and the sampled actions' spread too) and the rest, training's. Only the first shrinks with more
+test houses (the env kwarg ``test_houses``).
 """
 
 from __future__ import annotations
@@ -149,6 +154,29 @@ def mean_episode_values(docs: list[dict[str, Any]], metric: str) -> np.ndarray:
     return np.mean([episode_values(d, metric) for d in docs], axis=0)
 
 
+def house_spread(va: list[np.ndarray], vb: list[np.ndarray], scenes: list[list[str]]) -> dict[str, Any]:
+    """How much of the seed-to-seed spread of the margin its test houses explain (points).
+
+    :param va: per seed, model a's value on each task (0-1); ``vb`` model b's on the same tasks
+    :param scenes: per seed, each task's scene name
+    """
+    margins, within, houses = [], [], []
+    for a, b, names in zip(va, vb, scenes):
+        names = np.asarray(names)
+        per_house = np.array([100 * (a[names == h] - b[names == h]).mean() for h in np.unique(names)])
+        margins.append(100 * (a - b).mean())
+        within.append(per_house.var(ddof=1) / len(per_house) if len(per_house) > 1 else float("nan"))
+        houses.append(len(per_house))
+    seed_var = float(np.var(margins, ddof=1)) if len(margins) > 1 else float("nan")
+    house_var = float(np.mean(within))
+    return {
+        "houses": houses,
+        "seed_std": round(math.sqrt(seed_var), 2) if seed_var == seed_var else None,
+        "house_se": round(math.sqrt(house_var), 2) if house_var == house_var else None,
+        "training_std": round(math.sqrt(max(0.0, seed_var - house_var)), 2) if seed_var == seed_var else None,
+    }
+
+
 def compare(
     a_dirs: list[Path],
     b_dirs: list[Path],
@@ -202,6 +230,7 @@ def compare(
             diffs = per_a - per_b
             t, p = paired_t(diffs)
             lo, hi = bootstrap_interval(va, vb, n_resamples)
+            names = [[e["task"]["scene"] for e, keep in zip(da[0]["episodes"], m) if keep] for (da, _), m in zip(docs, masks)]
             out[f"{targets}_{metric}"] = {
                 "a": per_a.round(2).tolist(),
                 "b": per_b.round(2).tolist(),
@@ -214,6 +243,7 @@ def compare(
                 "paired_t": round(t, 3),
                 "p_two_sided": round(p, 4),
                 "bootstrap_95": [round(100 * lo, 2), round(100 * hi, 2)],
+                "spread": house_spread(va, vb, names),
             }
     val = []
     for x, y in zip(a_dirs, b_dirs):
@@ -269,6 +299,22 @@ def markdown(result: dict[str, Any], name_a: str, name_b: str) -> str:
     return "\n".join(lines)
 
 
+def spread_markdown(result: dict[str, Any]) -> str:
+    """The margin's seed-to-seed spread and the part of it that each seed's test houses give, as a Markdown table."""
+    lines = [
+        "| targets | metric | houses a seed | seed-to-seed std of the margin | from the test houses (SE) "
+        "| the rest (training) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for targets in TARGETS:
+        for metric in METRICS:
+            r = result[f"{targets}_{metric}"]["spread"]
+            cells = [f"{r[k]:.1f}" if r[k] is not None else "-" for k in ("seed_std", "house_se", "training_std")]
+            houses = "/".join(map(str, sorted(set(r["houses"]))))
+            lines.append(f"| {targets} | {metric.upper()} | {houses} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--a", required=True, help="NAME=DIR with {seed}: the model whose margin is measured")
@@ -301,6 +347,11 @@ def main() -> None:
         metavar="REGEX",
         help='only the test tasks whose scene name matches REGEX, e.g. "SynthHouseT.*" (the added test houses)',
     )
+    p.add_argument(
+        "--spread",
+        action="store_true",
+        help="also print how much of the margin's seed-to-seed spread the test houses of each seed explain",
+    )
     p.add_argument("--json", type=Path, default=None, help="also write the comparison to this file")
     args = p.parse_args()
     sides = []
@@ -316,6 +367,8 @@ def main() -> None:
     result = compare(dirs_a, dirs_b, args.seeds, args.resamples, args.metrics, args.b_metrics, args.episodes, args.scenes)
     result["names"] = [name_a, name_b]
     print(markdown(result, name_a, name_b))
+    if args.spread:
+        print("\n" + spread_markdown(result))
     if args.json:
         result["command"] = "python " + shlex.join(["benchmarks/compare_runs.py", *sys.argv[1:]])
         args.json.write_text(json.dumps(result, indent=1) + "\n")
