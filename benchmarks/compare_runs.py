@@ -26,10 +26,10 @@ on the same subset of each seed's tasks. ``--scenes REGEX`` keeps the tasks whos
 (for example ``"SynthHouseT.*"``, the test houses that the env kwarg ``test_houses`` adds, or ``"SynthHouse\\d+"``,
 the dataset's own), alone or with ``--episodes``.
 
-``--spread`` splits the seed-to-seed spread of the margin: the part that a seed's finite test houses alone would
-give it (the variance over houses of the per-house margins, over the number of houses, averaged over seeds; it
-holds the tasks' and the sampled actions' spread too) and the rest, training's. Only the first shrinks with more
-test houses (the env kwarg ``test_houses``).
+``--spread`` splits the seed-to-seed spread of the margin: the part that a seed's finite test list alone would give
+it (its standard error clustered by house: the variance over houses of the per-house margins, over the number of
+houses, averaged over seeds; it holds the spread of the tasks, of the houses and of the sampled actions) and the
+rest, training's. Only the first shrinks with a longer test list (the env kwarg ``test_houses``).
 """
 
 from __future__ import annotations
@@ -155,7 +155,8 @@ def mean_episode_values(docs: list[dict[str, Any]], metric: str) -> np.ndarray:
 
 
 def house_spread(va: list[np.ndarray], vb: list[np.ndarray], scenes: list[list[str]]) -> dict[str, Any]:
-    """How much of the seed-to-seed spread of the margin its test houses explain (points).
+    """How much of the seed-to-seed spread of the margin the finite test list explains (points): the house-clustered
+    standard error of a seed's margin, and what is left of the spread beyond it.
 
     :param va: per seed, model a's value on each task (0-1); ``vb`` model b's on the same tasks
     :param scenes: per seed, each task's scene name
@@ -172,7 +173,7 @@ def house_spread(va: list[np.ndarray], vb: list[np.ndarray], scenes: list[list[s
     return {
         "houses": houses,
         "seed_std": round(math.sqrt(seed_var), 2) if seed_var == seed_var else None,
-        "house_se": round(math.sqrt(house_var), 2) if house_var == house_var else None,
+        "list_se": round(math.sqrt(house_var), 2) if house_var == house_var else None,
         "training_std": round(math.sqrt(max(0.0, seed_var - house_var)), 2) if seed_var == seed_var else None,
     }
 
@@ -300,16 +301,16 @@ def markdown(result: dict[str, Any], name_a: str, name_b: str) -> str:
 
 
 def spread_markdown(result: dict[str, Any]) -> str:
-    """The margin's seed-to-seed spread and the part of it that each seed's test houses give, as a Markdown table."""
+    """The margin's seed-to-seed spread and the part of it that each seed's test list gives, as a Markdown table."""
     lines = [
-        "| targets | metric | houses a seed | seed-to-seed std of the margin | from the test houses (SE) "
+        "| targets | metric | houses a seed | seed-to-seed std of the margin | from the test list (SE by house) "
         "| the rest (training) |",
         "|---|---|---|---|---|---|",
     ]
     for targets in TARGETS:
         for metric in METRICS:
             r = result[f"{targets}_{metric}"]["spread"]
-            cells = [f"{r[k]:.1f}" if r[k] is not None else "-" for k in ("seed_std", "house_se", "training_std")]
+            cells = [f"{r[k]:.1f}" if r[k] is not None else "-" for k in ("seed_std", "list_se", "training_std")]
             houses = "/".join(map(str, sorted(set(r["houses"]))))
             lines.append(f"| {targets} | {metric.upper()} | {houses} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -350,7 +351,7 @@ def main() -> None:
     p.add_argument(
         "--spread",
         action="store_true",
-        help="also print how much of the margin's seed-to-seed spread the test houses of each seed explain",
+        help="also print how much of the margin's seed-to-seed spread the finite test list of each seed explains",
     )
     p.add_argument("--json", type=Path, default=None, help="also write the comparison to this file")
     args = p.parse_args()

@@ -224,7 +224,7 @@ def test_a_margin_on_some_scenes_reads_only_their_tasks(tmp_path):
         _module().compare([a], [b], [0], scenes="(")
 
 
-def test_the_spread_splits_into_the_houses_share_and_the_rest():
+def test_the_spread_splits_into_the_test_lists_share_and_the_rest():
     module = _module()
     # two seeds, two houses of two tasks each: per-house margins (points) 100, 0 (seed 0) and 50, 0 (seed 1)
     va = [np.array([1.0, 1.0, 0.0, 0.0]), np.array([1.0, 0.0, 1.0, 0.0])]
@@ -235,7 +235,7 @@ def test_the_spread_splits_into_the_houses_share_and_the_rest():
     within = [np.var([100.0, 0.0], ddof=1) / 2, np.var([50.0, 0.0], ddof=1) / 2]
     assert r["houses"] == [2, 2]
     assert r["seed_std"] == pytest.approx(np.std(margins, ddof=1), abs=0.01)
-    assert r["house_se"] == pytest.approx(np.sqrt(np.mean(within)), abs=0.01)
-    assert r["training_std"] == 0.0  # the houses explain more than the seeds' spread: nothing is left for training
+    assert r["list_se"] == pytest.approx(np.sqrt(np.mean(within)), abs=0.01)
+    assert r["training_std"] == 0.0  # the list explains more than the seeds' spread: nothing is left for training
     table = module.spread_markdown({f"{t}_{m}": {"spread": r} for t in ("known", "novel") for m in ("sr", "spl")})
     assert "| known | SR | 2 | 17.7 | 39.5 | 0.0 |" in table
