@@ -161,20 +161,26 @@ def house_spread(va: list[np.ndarray], vb: list[np.ndarray], scenes: list[list[s
     :param va: per seed, model a's value on each task (0-1); ``vb`` model b's on the same tasks
     :param scenes: per seed, each task's scene name
     """
-    margins, within, houses = [], [], []
+    margins, houses = [], []
+    within: dict[str, list[float]] = {"margin": [], "a": [], "b": []}
     for a, b, names in zip(va, vb, scenes):
         names = np.asarray(names)
-        per_house = np.array([100 * (a[names == h] - b[names == h]).mean() for h in np.unique(names)])
         margins.append(100 * (a - b).mean())
-        within.append(per_house.var(ddof=1) / len(per_house) if len(per_house) > 1 else float("nan"))
-        houses.append(len(per_house))
+        houses.append(len(np.unique(names)))
+        for key, v in (("margin", a - b), ("a", a), ("b", b)):
+            per_house = np.array([100 * v[names == h].mean() for h in np.unique(names)])
+            within[key].append(per_house.var(ddof=1) / len(per_house) if len(per_house) > 1 else float("nan"))
     seed_var = float(np.var(margins, ddof=1)) if len(margins) > 1 else float("nan")
-    house_var = float(np.mean(within))
+    house_var = float(np.mean(within["margin"]))
+    a_var, b_var = float(np.mean(within["a"])), float(np.mean(within["b"]))
     return {
         "houses": houses,
         "seed_std": round(math.sqrt(seed_var), 2) if seed_var == seed_var else None,
         "list_se": round(math.sqrt(house_var), 2) if house_var == house_var else None,
         "training_std": round(math.sqrt(max(0.0, seed_var - house_var)), 2) if seed_var == seed_var else None,
+        # each model's own value: its house-clustered SE on the list, averaged over seeds
+        "a_list_se": round(math.sqrt(a_var), 2) if a_var == a_var else None,
+        "b_list_se": round(math.sqrt(b_var), 2) if b_var == b_var else None,
     }
 
 

@@ -236,6 +236,8 @@ def test_the_spread_splits_into_the_test_lists_share_and_the_rest():
     assert r["houses"] == [2, 2]
     assert r["seed_std"] == pytest.approx(np.std(margins, ddof=1), abs=0.01)
     assert r["list_se"] == pytest.approx(np.sqrt(np.mean(within)), abs=0.01)
+    # model a alone: houses 100, 0 (seed 0) and 50, 50 (seed 1)
+    assert r["a_list_se"] == pytest.approx(np.sqrt(np.mean([np.var([100.0, 0.0], ddof=1) / 2, 0.0])), abs=0.01)
     assert r["training_std"] == 0.0  # the list explains more than the seeds' spread: nothing is left for training
     table = module.spread_markdown({f"{t}_{m}": {"spread": r} for t in ("known", "novel") for m in ("sr", "spl")})
     assert "| known | SR | 2 | 17.7 | 39.5 | 0.0 |" in table
