@@ -134,6 +134,8 @@ def extra_train_specs(train_houses: int, defn: dict[str, Any] | None = None) -> 
 #: Added test houses are seeded from here on (seed * 10000 + EXTRA_TEST_SEED + number): past every house number of
 #: a definition and of :func:`extra_train_specs`, so that no training house is ever among them.
 EXTRA_TEST_SEED = 5000
+#: The added test houses' names: this prefix and their number
+ADDED_TEST_PREFIX = "SynthHouseT"
 
 
 def extra_test_specs(test_houses: int, defn: dict[str, Any] | None = None) -> list[HouseSpec]:
@@ -161,7 +163,7 @@ def extra_test_specs(test_houses: int, defn: dict[str, Any] | None = None) -> li
     base = int(defn["seed"]) * 10000 + EXTRA_TEST_SEED
     taken = {s.seed for s in house_specs(defn)}
     specs = [
-        HouseSpec(f"SynthHouseT{offset + i}", category, "test", base + offset + i)
+        HouseSpec(f"{ADDED_TEST_PREFIX}{offset + i}", category, "test", base + offset + i)
         for category, offset in offsets.items()
         for i in range(1, extra + 1)
     ]
@@ -227,13 +229,13 @@ def tasks_of_test_houses(
     """
     names = {s.name for s in scenes}
     tasks = [t for t in load_default_tasks("test", targets, data_dir) if t.scene in names]
-    added = [s for s in scenes if s.name.startswith("SynthHouseT")]
+    added = [s for s in scenes if s.name.startswith(ADDED_TEST_PREFIX)]
     if not added:
         return tasks
     defn = definition()
     lo, hi = defn["splits"]["test"]
     params = defn.get("tasks", {})
-    n = round(int(params.get("per_list", 250)) * len(added) / ((hi - lo + 1) * len(defn["categories"])))
+    n = round(task_recipe(defn)["n"] * len(added) / ((hi - lo + 1) * len(defn["categories"])))
     # the file's name holds all that the list depends on: the houses, their generator, the recipe
     spec = json.dumps(
         {"houses": sorted(s.name for s in added), "dataset": dataset_version(defn), "n": n, "params": params}, sort_keys=True
@@ -242,15 +244,9 @@ def tasks_of_test_houses(
     path = data_root() / DATASET / f"added-test-tasks-v{GENERATOR_VERSION}-{digest}-{targets}.json"
     if path.is_file():
         return tasks + load_tasks(json.loads(path.read_text())["tasks"])
+    recipe = {**task_recipe(defn), "n": n}
     extra = sample_eval_tasks(
-        added,
-        defn["goal_classes"],
-        targets,
-        n,
-        seed=int(defn["seed"]) + EXTRA_TEST_SEED + TARGETS.index(targets),
-        min_geodesic=float(params.get("min_geodesic", 0.0)),
-        max_geodesic=float(params.get("max_geodesic", 5.0)),
-        short_share=float(params.get("short_share", 0.15)),
+        added, defn["goal_classes"], targets, seed=int(defn["seed"]) + EXTRA_TEST_SEED + TARGETS.index(targets), **recipe
     )
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     save_tasks(extra, tmp, dataset=DATASET, split="test", targets=targets, added_houses=sorted(s.name for s in added))
@@ -631,25 +627,28 @@ def sample_eval_tasks(
     return tasks
 
 
+def task_recipe(defn: dict[str, Any]) -> dict[str, Any]:
+    """The definition's ``tasks`` entry as :func:`sample_eval_tasks` keywords: list length, distance band, short share."""
+    params = defn.get("tasks", {})
+    return {
+        "n": int(params.get("per_list", 250)),
+        "min_geodesic": float(params.get("min_geodesic", 0.0)),
+        "max_geodesic": float(params.get("max_geodesic", 5.0)),
+        "short_share": float(params.get("short_share", 0.15)),
+    }
+
+
 def make_default_task_lists(
     scenes: Sequence[SceneGraph], defn: dict[str, Any] | None = None
 ) -> dict[tuple[str, str], list[NavTask]]:
     """The default evaluation task lists of the val and test houses, from the dataset definition."""
     defn = defn or definition()
-    params = defn.get("tasks", {})
     lists = {}
     for k, split in enumerate(EVAL_SPLITS):
         chosen = [s for s in scenes if s.split == split]
         for j, targets in enumerate(TARGETS):
             lists[(split, targets)] = sample_eval_tasks(
-                chosen,
-                defn["goal_classes"],
-                targets,
-                int(params.get("per_list", 250)),
-                seed=int(defn["seed"]) + 10 * k + j,
-                min_geodesic=float(params.get("min_geodesic", 0.0)),
-                short_share=float(params.get("short_share", 0.15)),
-                max_geodesic=float(params.get("max_geodesic", 5.0)),
+                chosen, defn["goal_classes"], targets, seed=int(defn["seed"]) + 10 * k + j, **task_recipe(defn)
             )
     return lists
 
