@@ -309,6 +309,15 @@ def test_eval_task_sampler_band_and_short_share(house):
     assert tasks == sample_eval_tasks([scene], GOALS, "known", 40, seed=0, max_geodesic=3.0, short_share=0.25)
 
 
+def _oracle_succeeds(env) -> bool:
+    """Run the oracle from the env's current state to the episode's end: did it succeed?"""
+    done = False
+    while not done:
+        _, _, term, trunc, info = env.step(env.oracle_action())
+        done = term or trunc
+    return bool(info["is_success"])
+
+
 @pytest.mark.slow
 def test_default_dataset_and_its_task_lists():
     scenes = load_dataset()
@@ -330,11 +339,7 @@ def test_default_dataset_and_its_task_lists():
             pos, loc = np.asarray(scene.positions), np.asarray(scene.location)
             dist.append(np.linalg.norm(pos[loc[task.start]] - pos[loc[task.target_view]]))
             lengths.append(info["shortest_path_length"])
-            done = False
-            while not done:
-                _, _, term, trunc, info = env.step(env.oracle_action())
-                done = term or trunc
-            success.append(info["is_success"])
+            success.append(_oracle_succeeds(env))
         assert np.mean(dist) >= 1.75 and np.mean(lengths) >= 10 and np.mean(np.array(lengths) >= 5) >= 0.81
         assert all(success)
 
@@ -350,11 +355,7 @@ def test_added_test_houses_get_tasks_as_hard_as_the_committed_ones():
             info = env.reset(options={"task_index": i})[1]
             assert env.scene.name.startswith("SynthHouseT")
             lengths.append(info["shortest_path_length"])
-            done = False
-            while not done:
-                _, _, term, trunc, info = env.step(env.oracle_action())
-                done = term or trunc
-            success.append(info["is_success"])
+            success.append(_oracle_succeeds(env))
         # the committed lists' recipe: 15% short tasks; the mean length is the houses' (9.8-10.4 where the
         # committed lists' is 10.3-10.4)
         assert np.mean(lengths) >= 9.5 and np.mean(np.array(lengths) >= 5) >= 0.81 and all(success)
