@@ -85,7 +85,8 @@ def main() -> None:
     if len(labels) != len(args.runs):
         raise SystemExit(f"--labels: {len(labels)} labels for {len(args.runs)} runs")
     runs = [load(r) for r in args.runs]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True, constrained_layout=True)
+    crowded = len(labels) > 8  # a legend this long goes beside the plots, not over the curves
+    fig, axes = plt.subplots(1, 2, figsize=(13.5 if crowded else 11, 4), sharey=True, layout="constrained")
     groups = list(dict.fromkeys(label.split(",")[0] for label in labels)) if args.group_by_label else []
     styles = _group_styles(labels, groups)
     summary = []
@@ -131,7 +132,10 @@ def main() -> None:
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("SR (%)")
-    axes[1].legend(fontsize=8)
+    if crowded:
+        fig.legend(*axes[1].get_legend_handles_labels(), loc="outside right upper", fontsize=7)
+    else:
+        axes[1].legend(fontsize=8)
     fig.suptitle(args.title)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
