@@ -29,7 +29,10 @@ the dataset's own), alone or with ``--episodes``.
 ``--spread`` splits the seed-to-seed spread of the margin: the part that a seed's finite test list alone would give
 it (its standard error clustered by house: the variance over houses of the per-house margins, over the number of
 houses, averaged over seeds; it holds the spread of the tasks, of the houses and of the sampled actions) and the
-rest, training's. Only the first shrinks with a longer test list (the env kwarg ``test_houses``).
+rest, training's. Only the first shrinks with a longer test list (the env kwarg ``test_houses``). With it the
+printout says how many paired seeds a true margin of ``--power`` points (default 2) would need for a paired t of 2,
+on this list, on one ``--longer`` times as long (default 3) and on an endless one: n = (2 sigma / margin)^2, sigma the
+margin's seed-to-seed std, of which a k-times longer list keeps training's part and 1/k of the list's variance.
 """
 
 from __future__ import annotations
@@ -173,14 +176,38 @@ def house_spread(va: list[np.ndarray], vb: list[np.ndarray], scenes: list[list[s
     seed_var = float(np.var(margins, ddof=1)) if len(margins) > 1 else float("nan")
     house_var = float(np.mean(within["margin"]))
     a_var, b_var = float(np.mean(within["a"])), float(np.mean(within["b"]))
+    known = not (math.isnan(seed_var) or math.isnan(house_var))
     return {
         "houses": houses,
         "seed_std": round(math.sqrt(seed_var), 2) if seed_var == seed_var else None,
         "list_se": round(math.sqrt(house_var), 2) if house_var == house_var else None,
-        "training_std": round(math.sqrt(max(0.0, seed_var - house_var)), 2) if seed_var == seed_var else None,
+        # None, not 0, where either part is unknown (one seed, or one house a seed)
+        "training_std": round(math.sqrt(max(0.0, seed_var - house_var)), 2) if known else None,
         # each model's own value: its house-clustered SE on the list, averaged over seeds
         "a_list_se": round(math.sqrt(a_var), 2) if a_var == a_var else None,
         "b_list_se": round(math.sqrt(b_var), 2) if b_var == b_var else None,
+    }
+
+
+def seeds_for_margin(spread: dict[str, Any], margin: float, longer: float = 3.0, t: float = 2.0) -> dict[str, Any]:
+    """Paired seeds that a true margin of ``margin`` points needs for a paired t of ``t``: n = (t sigma / margin)^2,
+    sigma the margin's seed-to-seed std on this test list, on one ``longer`` times as long (the list's variance over
+    ``longer``, training's kept) and on an endless one (training's alone). None where the spread is unknown."""
+    if margin <= 0 or longer < 1:
+        raise ValueError(f"power: expected a margin > 0 points and a list factor >= 1, got {margin} and {longer}")
+    seed_std, list_se, training_std = (spread[k] for k in ("seed_std", "list_se", "training_std"))
+
+    def n(var: float | None) -> int | None:
+        return None if var is None else max(2, math.ceil(t * t * var / (margin * margin)))
+
+    longer_var = None if training_std is None or list_se is None else training_std**2 + list_se**2 / longer
+    return {
+        "margin": margin,
+        "t": t,
+        "longer": longer,
+        "this_list": n(None if seed_std is None else seed_std**2),
+        "longer_list": n(longer_var),
+        "endless_list": n(None if training_std is None else training_std**2),
     }
 
 
@@ -307,16 +334,32 @@ def markdown(result: dict[str, Any], name_a: str, name_b: str) -> str:
 
 
 def spread_markdown(result: dict[str, Any]) -> str:
-    """The margin's seed-to-seed spread and the part of it that each seed's test list gives, as a Markdown table."""
-    lines = [
+    """The margin's seed-to-seed spread and the part of it that each seed's test list gives, as a Markdown table,
+    with the seeds a margin needs where :func:`seeds_for_margin` was recorded (``spread["seeds_for_margin"]``)."""
+    first = result[f"{TARGETS[0]}_{METRICS[0]}"]["spread"].get("seeds_for_margin")
+    head = (
         "| targets | metric | houses a seed | seed-to-seed std of the margin | from the test list (SE by house) "
-        "| the rest (training) |",
-        "|---|---|---|---|---|---|",
-    ]
+        "| the rest (training) |"
+    )
+    rule = "|---|---|---|---|---|---|"
+    if first:
+        head += (
+            f" seeds for t = {first['t']:g} at a {first['margin']:g}-point margin: this list / {first['longer']:g}x "
+            "as long / endless |"
+        )
+        rule += "---|"
+    lines = [head, rule]
     for targets in TARGETS:
         for metric in METRICS:
             r = result[f"{targets}_{metric}"]["spread"]
             cells = [f"{r[k]:.1f}" if r[k] is not None else "-" for k in ("seed_std", "list_se", "training_std")]
+            if first:
+                need = r["seeds_for_margin"]
+                cells.append(
+                    " / ".join(
+                        str(need[k]) if need[k] is not None else "-" for k in ("this_list", "longer_list", "endless_list")
+                    )
+                )
             houses = "/".join(map(str, sorted(set(r["houses"]))))
             lines.append(f"| {targets} | {metric.upper()} | {houses} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -359,6 +402,20 @@ def main() -> None:
         action="store_true",
         help="also print how much of the margin's seed-to-seed spread the finite test list of each seed explains",
     )
+    p.add_argument(
+        "--power",
+        type=float,
+        default=2.0,
+        metavar="POINTS",
+        help="with --spread: the true margin (points) whose paired seeds the printout counts (default %(default)s)",
+    )
+    p.add_argument(
+        "--longer",
+        type=float,
+        default=3.0,
+        metavar="K",
+        help="with --spread: the seeds also for a test list K times as long (default %(default)s: test_houses 6)",
+    )
     p.add_argument("--json", type=Path, default=None, help="also write the comparison to this file")
     args = p.parse_args()
     sides = []
@@ -371,10 +428,16 @@ def main() -> None:
     for pattern in [*args.metrics, *(args.b_metrics or [])]:
         if "{targets}" not in pattern:
             raise SystemExit(f"--metrics and --b-metrics must contain {{targets}}, got {pattern!r}")
+    if args.power <= 0 or args.longer < 1:
+        raise SystemExit(f"--power must be > 0 points and --longer >= 1, got {args.power} and {args.longer}")
     result = compare(dirs_a, dirs_b, args.seeds, args.resamples, args.metrics, args.b_metrics, args.episodes, args.scenes)
     result["names"] = [name_a, name_b]
     print(markdown(result, name_a, name_b))
     if args.spread:
+        for targets in TARGETS:
+            for metric in METRICS:
+                spread = result[f"{targets}_{metric}"]["spread"]
+                spread["seeds_for_margin"] = seeds_for_margin(spread, args.power, args.longer)
         print("\n" + spread_markdown(result))
     if args.json:
         result["command"] = "python " + shlex.join(["benchmarks/compare_runs.py", *sys.argv[1:]])

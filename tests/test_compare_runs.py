@@ -23,11 +23,11 @@ def _module():
     return module
 
 
-def _record(directory: Path, successes: dict[str, list[int]], best_val: float, tasks_offset: int = 0) -> Path:
+def _record(directory: Path, successes: dict[str, list[int]], best_val: float, tasks_offset: int = 0, houses: int = 1) -> Path:
     directory.mkdir(parents=True)
     for targets, s in successes.items():
         episodes = [
-            {"task": {"scene": "SynthHouse11", "start": i + tasks_offset}, "success": bool(x), "spl": 0.5 * x}
+            {"task": {"scene": f"SynthHouse{11 + i % houses}", "start": i + tasks_offset}, "success": bool(x), "spl": 0.5 * x}
             for i, x in enumerate(s)
         ]
         (directory / f"test_{targets}_metrics.json").write_text(json.dumps({"summary": {}, "episodes": episodes}))
@@ -241,3 +241,41 @@ def test_the_spread_splits_into_the_test_lists_share_and_the_rest():
     assert r["training_std"] == 0.0  # the list explains more than the seeds' spread: nothing is left for training
     table = module.spread_markdown({f"{t}_{m}": {"spread": r} for t in ("known", "novel") for m in ("sr", "spl")})
     assert "| known | SR | 2 | 17.7 | 39.5 | 0.0 |" in table
+    # one house a seed: the list's part is unknown, and so is training's (not 0)
+    one = module.house_spread([np.array([1.0, 0.0]), np.array([0.0, 0.0])], [np.zeros(2)] * 2, [["h1", "h1"]] * 2)
+    assert one["list_se"] is None and one["training_std"] is None and one["seed_std"] == pytest.approx(35.36, abs=0.01)
+
+
+def test_the_seeds_a_margin_needs_follow_from_the_spread():
+    module = _module()
+    # sigma^2 = 25 on this list, of it 9 the list's and 16 training's: n = (2 sigma / margin)^2 at margin 2
+    need = module.seeds_for_margin({"seed_std": 5.0, "list_se": 3.0, "training_std": 4.0}, margin=2.0, longer=3.0)
+    assert (need["this_list"], need["longer_list"], need["endless_list"]) == (25, 19, 16)
+    # a margin twice as large needs a quarter of the seeds; never fewer than the 2 a paired t needs
+    need = module.seeds_for_margin({"seed_std": 5.0, "list_se": 3.0, "training_std": 4.0}, margin=4.0)
+    assert (need["this_list"], need["endless_list"]) == (7, 4)
+    assert module.seeds_for_margin({"seed_std": 0.1, "list_se": 0.1, "training_std": 0.0}, 2.0)["this_list"] == 2
+    assert module.seeds_for_margin({"seed_std": None, "list_se": 1.0, "training_std": None}, 2.0)["this_list"] is None
+    with pytest.raises(ValueError, match="margin > 0"):
+        module.seeds_for_margin({"seed_std": 5.0, "list_se": 3.0, "training_std": 4.0}, margin=0.0)
+
+
+def test_spread_on_the_command_line_prints_the_seeds_a_margin_needs(tmp_path):
+    for seed, (ka, kb) in enumerate(
+        [([1, 1, 0, 0], [0, 1, 0, 0]), ([1, 1, 1, 0], [1, 0, 0, 0]), ([1, 0, 0, 0], [1, 0, 0, 0])]
+    ):
+        _record(tmp_path / f"a{seed}", {"known": ka, "novel": ka}, 0.5, houses=2)
+        _record(tmp_path / f"b{seed}", {"known": kb, "novel": kb}, 0.5, houses=2)
+    cmd = [sys.executable, str(SCRIPT), "--a", f"A={tmp_path}/a{{seed}}", "--b", f"B={tmp_path}/b{{seed}}",
+           "--seeds", "0", "1", "2", "--resamples", "50", "--spread", "--power", "10",
+           "--json", str(tmp_path / "m.json")]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    assert "seeds for t = 2 at a 10-point margin: this list / 3x as long / endless" in proc.stdout
+    spread = json.loads((tmp_path / "m.json").read_text())["known_sr"]["spread"]
+    # margins 25, 50, 0 points: sigma 25, so (2 * 25 / 10)^2 = 25 seeds on this list
+    assert spread["seeds_for_margin"]["this_list"] == 25
+    need = spread["seeds_for_margin"]
+    assert None not in need.values() and need["this_list"] >= need["longer_list"] >= need["endless_list"] >= 2
+    assert f"| 25 / {need['longer_list']} / {need['endless_list']} |" in proc.stdout
+    bad = subprocess.run([*cmd[:-2], "--power", "-1"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "--power must be > 0" in bad.stderr
