@@ -33,6 +33,9 @@ rest, training's. Only the first shrinks with a longer test list (the env kwarg 
 printout says how many paired seeds a true margin of ``--power`` points (default 2) would need for a paired t of 2,
 on this list, on one ``--longer`` times as long (default 3) and on an endless one: n = (2 sigma / margin)^2, sigma the
 margin's seed-to-seed std, of which a k-times longer list keeps training's part and 1/k of the list's variance.
+
+``--plot PNG`` draws the pairs: per target split and metric, each seed's two values joined by a line, the means, and
+the mean margin with its bootstrap interval.
 """
 
 from __future__ import annotations
@@ -365,6 +368,43 @@ def spread_markdown(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def plot_pairs(result: dict[str, Any], name_a: str, name_b: str, out: Path, title: str | None = None) -> None:
+    """Each seed's value of both models joined by a line, per target split and metric, with the mean margin and its
+    95% bootstrap interval above each panel: a tie reads as crossing lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = [(t, m) for m in METRICS for t in TARGETS]
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.8), layout="constrained")
+    for ax, (targets, metric) in zip(axes, keys):
+        r = result[f"{targets}_{metric}"]
+        for seed, a, b in zip(result["seeds"], r["a"], r["b"]):
+            colour = "tab:blue" if a > b else "tab:orange" if b > a else "grey"
+            ax.plot([0, 1], [a, b], color=colour, alpha=0.6, marker="o")
+            ax.annotate(str(seed), (0, a), xytext=(-12, 0), textcoords="offset points", fontsize=7, va="center")
+        ax.plot([0, 1], [r["mean_a"], r["mean_b"]], color="black", linewidth=3, marker="s", label="mean")
+        lo, hi = r["bootstrap_95"]
+        ax.set_title(
+            f"{targets} targets, {metric.upper()}\nmargin {r['mean_margin']:+.1f} ({lo:+.1f} to {hi:+.1f})", fontsize=9
+        )
+        ax.set_xticks([0, 1], [name_a, name_b])
+        ax.set_xlim(-0.3, 1.3)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_ylabel("%")
+    n = len(result["seeds"])
+    fig.suptitle(
+        title
+        or f"{name_a} against {name_b}, {n} paired seeds: a line per seed, blue where {name_a} leads; "
+        "mean margin (95% bootstrap interval)",
+        fontsize=10,
+    )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--a", required=True, help="NAME=DIR with {seed}: the model whose margin is measured")
@@ -417,6 +457,8 @@ def main() -> None:
         help="with --spread: the seeds also for a test list K times as long (default %(default)s: test_houses 6)",
     )
     p.add_argument("--json", type=Path, default=None, help="also write the comparison to this file")
+    p.add_argument("--plot", type=Path, default=None, metavar="PNG", help="also draw each seed's pair of values")
+    p.add_argument("--title", default=None, help="the plot's title (default: the two names and the seeds)")
     args = p.parse_args()
     sides = []
     for spec in (args.a, args.b):
@@ -439,6 +481,8 @@ def main() -> None:
                 spread = result[f"{targets}_{metric}"]["spread"]
                 spread["seeds_for_margin"] = seeds_for_margin(spread, args.power, args.longer)
         print("\n" + spread_markdown(result))
+    if args.plot:
+        plot_pairs(result, name_a, name_b, args.plot, args.title)
     if args.json:
         result["command"] = "python " + shlex.join(["benchmarks/compare_runs.py", *sys.argv[1:]])
         args.json.write_text(json.dumps(result, indent=1) + "\n")

@@ -279,3 +279,17 @@ def test_spread_on_the_command_line_prints_the_seeds_a_margin_needs(tmp_path):
     assert f"| 25 / {need['longer_list']} / {need['endless_list']} |" in proc.stdout
     bad = subprocess.run([*cmd[:-2], "--power", "-1"], capture_output=True, text=True)
     assert bad.returncode != 0 and "--power must be > 0" in bad.stderr
+
+
+def test_the_pairs_are_drawn_on_request(tmp_path):
+    pytest.importorskip("matplotlib")
+    for seed in range(2):
+        _record(tmp_path / f"a{seed}", {"known": [1, 1, 0], "novel": [1, 0, 0]}, 0.5)
+        _record(tmp_path / f"b{seed}", {"known": [1, 0, seed], "novel": [1, 0, 0]}, 0.5)
+    png = tmp_path / "figs" / "pairs.png"
+    subprocess.run(
+        [sys.executable, str(SCRIPT), "--a", f"A={tmp_path}/a{{seed}}", "--b", f"B={tmp_path}/b{{seed}}", "--seeds", "0", "1",
+         "--resamples", "50", "--plot", str(png)],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
