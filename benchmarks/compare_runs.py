@@ -384,7 +384,7 @@ def plot_pairs(result: dict[str, Any], name_a: str, name_b: str, out: Path, titl
             colour = "tab:blue" if a > b else "tab:orange" if b > a else "grey"
             ax.plot([0, 1], [a, b], color=colour, alpha=0.6, marker="o")
             ax.annotate(str(seed), (0, a), xytext=(-12, 0), textcoords="offset points", fontsize=7, va="center")
-        ax.plot([0, 1], [r["mean_a"], r["mean_b"]], color="black", linewidth=3, marker="s", label="mean")
+        ax.plot([0, 1], [r["mean_a"], r["mean_b"]], color="black", linewidth=3, marker="s")
         lo, hi = r["bootstrap_95"]
         ax.set_title(
             f"{targets} targets, {metric.upper()}\nmargin {r['mean_margin']:+.1f} ({lo:+.1f} to {hi:+.1f})", fontsize=9

@@ -235,7 +235,8 @@ def tasks_of_test_houses(
     defn = definition()
     lo, hi = defn["splits"]["test"]
     params = defn.get("tasks", {})
-    n = round(task_recipe(defn)["n"] * len(added) / ((hi - lo + 1) * len(defn["categories"])))
+    recipe = task_recipe(defn)  # the committed lists' recipe, at their number of tasks a house
+    n = round(recipe["n"] * len(added) / ((hi - lo + 1) * len(defn["categories"])))
     # the file's name holds all that the list depends on: the houses, their generator, the recipe
     spec = json.dumps(
         {"houses": sorted(s.name for s in added), "dataset": dataset_version(defn), "n": n, "params": params}, sort_keys=True
@@ -244,7 +245,7 @@ def tasks_of_test_houses(
     path = data_root() / DATASET / f"added-test-tasks-v{GENERATOR_VERSION}-{digest}-{targets}.json"
     if path.is_file():
         return tasks + load_tasks(json.loads(path.read_text())["tasks"])
-    recipe = {**task_recipe(defn), "n": n}
+    recipe["n"] = n
     extra = sample_eval_tasks(
         added, defn["goal_classes"], targets, seed=int(defn["seed"]) + EXTRA_TEST_SEED + TARGETS.index(targets), **recipe
     )
