@@ -118,6 +118,11 @@ def check_same_tasks(a: dict[str, Any], b: dict[str, Any], where: str) -> None:
             raise ValueError(f"{where}: episode {i} ran task {x} in one record and {y} in the other")
 
 
+def _round(x: float, digits: int) -> float:
+    """round(x, digits), a tie's -0.0 (float sums of equal means can land a hair below 0) written as 0.0."""
+    return round(x, digits) + 0.0
+
+
 def paired_t(diffs: np.ndarray) -> tuple[float, float]:
     """The paired t statistic of per-seed differences and its two-sided p (n - 1 degrees of freedom)."""
     if len(diffs) < 2:
@@ -274,10 +279,10 @@ def compare(
                 "margin": diffs.round(2).tolist(),
                 "mean_a": round(float(per_a.mean()), 2),
                 "mean_b": round(float(per_b.mean()), 2),
-                "mean_margin": round(float(diffs.mean()), 2),
+                "mean_margin": _round(float(diffs.mean()), 2),
                 "std_margin": round(float(np.std(diffs, ddof=1)), 2) if len(diffs) > 1 else None,
                 "seeds_ahead": int((diffs > 0).sum()),
-                "paired_t": round(t, 3),
+                "paired_t": _round(t, 3),
                 "p_two_sided": round(p, 4),
                 "bootstrap_95": [round(100 * lo, 2), round(100 * hi, 2)],
                 "spread": house_spread(va, vb, names),
@@ -296,8 +301,8 @@ def compare(
             "a": v[:, 0].round(2).tolist(),
             "b": v[:, 1].round(2).tolist(),
             "margin": (v[:, 0] - v[:, 1]).round(2).tolist(),
-            "mean_margin": round(float((v[:, 0] - v[:, 1]).mean()), 2),
-            "paired_t": round(t, 3),
+            "mean_margin": _round(float((v[:, 0] - v[:, 1]).mean()), 2),
+            "paired_t": _round(t, 3),
             "p_two_sided": round(p, 4),
         }
     return out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -293,3 +294,18 @@ def test_the_pairs_are_drawn_on_request(tmp_path):
         capture_output=True, text=True, check=True,
     )  # fmt: skip
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_a_tie_reads_as_zero_not_minus_zero(tmp_path):
+    # SRs 0/6/1 of 7 against 6/1/0 of 7: equal means, whose float differences average to -2e-15
+    a_dirs, b_dirs = [], []
+    for seed, (x, y) in enumerate(zip((0, 6, 1), (6, 1, 0))):
+        a_dirs.append(_record(tmp_path / f"a{seed}", {t: [1] * x + [0] * (7 - x) for t in ("known", "novel")}, 0.5))
+        b_dirs.append(_record(tmp_path / f"b{seed}", {t: [1] * y + [0] * (7 - y) for t in ("known", "novel")}, 0.5))
+    module = _module()
+    result = module.compare(a_dirs, b_dirs, [0, 1, 2], n_resamples=100)
+    known = result["known_sr"]
+    assert known["mean_margin"] == 0.0 and math.copysign(1.0, known["mean_margin"]) == 1.0
+    assert math.copysign(1.0, known["paired_t"]) == 1.0
+    row = next(line for line in module.markdown(result, "A", "B").splitlines() if line.startswith("| known | SR"))
+    assert "| +0.0 | 2 of 3 | 0.00 (1.000) |" in row
