@@ -128,7 +128,7 @@ def paired_t(diffs: np.ndarray) -> tuple[float, float]:
     if len(diffs) < 2:
         return math.nan, math.nan
     if np.ptp(diffs) == 0.0:  # no spread: scipy would warn and divide by zero
-        return math.copysign(math.inf, diffs[0]) if diffs[0] else math.nan, 0.0
+        return (math.copysign(math.inf, diffs[0]), 0.0) if diffs[0] else (math.nan, math.nan)
     result = stats.ttest_1samp(diffs, 0.0)
     return float(result.statistic), float(result.pvalue)
 
@@ -288,7 +288,9 @@ def compare(
                 "spread": house_spread(va, vb, names),
             }
     val = []
-    for x, y in zip(a_dirs, b_dirs):
+    # two evaluations of the same runs (--b-metrics) share one validation: no margin to show there
+    same_runs = all(Path(x).resolve() == Path(y).resolve() for x, y in zip(a_dirs, b_dirs))
+    for x, y in zip(a_dirs, b_dirs) if not same_runs else ():
         files = [d / "train_summary.json" for d in (x, y)]
         if not all(f.is_file() for f in files):
             val = []

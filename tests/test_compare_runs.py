@@ -164,6 +164,14 @@ def test_b_metrics_compare_two_evaluations_of_the_same_runs(tmp_path):
         capture_output=True, text=True, check=True,
     )  # fmt: skip
     assert "| known | SR | 100.0 | 50.0 | +50.0 |" in out.stdout
+    assert "best_val_sr" not in result and "| validation |" not in out.stdout  # one run, one validation
+
+
+def test_no_difference_at_all_has_no_t_and_no_p():
+    t, p = _module().paired_t(np.zeros(4))
+    assert math.isnan(t) and math.isnan(p)
+    t, p = _module().paired_t(np.full(3, -1.5))
+    assert t == -math.inf and p == 0.0
 
 
 def test_a_margin_on_the_tasks_whose_goal_is_visible_reads_only_those(tmp_path):
