@@ -290,7 +290,7 @@ def compare(
     val = []
     # two evaluations of the same runs (--b-metrics) share one validation: no margin to show there
     same_runs = all(Path(x).resolve() == Path(y).resolve() for x, y in zip(a_dirs, b_dirs))
-    for x, y in zip(a_dirs, b_dirs) if not same_runs else ():
+    for x, y in [] if same_runs else zip(a_dirs, b_dirs):
         files = [d / "train_summary.json" for d in (x, y)]
         if not all(f.is_file() for f in files):
             val = []
