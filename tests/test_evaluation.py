@@ -529,57 +529,17 @@ def test_cli_loads_other_algorithms(algo, tmp_path, task_file):
     model = _tiny(algo, gym.make(ENV, resolution=RES, targets="all"))
     model.learn(32)
     model.save(tmp_path / "m.zip")
-    docs = []
-    for k in range(2):
-        out = tmp_path / f"out{k}"
-        argv = [
-            "evaluate",
-            str(tmp_path / "m.zip"),
-            "--env",
-            ENV,
-            "--targets",
-            "all",
-            "--tasks",
-            str(task_file),
-            "--episodes",
-            "4",
-            "--out",
-            str(out),
-            "--maps",
-            "0",
-            "--device",
-            "cpu",
-            "--n-envs",
-            str(k + 1),
-        ]
+
+    def evaluate(out: Path, n_envs: int) -> dict:
+        argv = ["evaluate", str(tmp_path / "m.zip"), "--env", ENV, "--targets", "all", "--tasks", str(task_file)]
+        argv += ["--episodes", "4", "--out", str(out), "--maps", "0", "--device", "cpu", "--n-envs", str(n_envs)]
         assert main(argv) == 0
-        docs.append(json.loads((out / "metrics.json").read_text()))
+        return json.loads((out / "metrics.json").read_text())
+
+    docs = [evaluate(tmp_path / f"out{k}", n_envs=k + 1) for k in range(2)]
     assert docs[0]["config"]["algo"] == algo and docs[0]["summary"]["n_episodes"] == 4
     if algo == "recurrent_ppo":  # sampled actions: the same layout (n_envs) gives the same numbers
-        out = tmp_path / "again"
-        main(
-            [
-                "evaluate",
-                str(tmp_path / "m.zip"),
-                "--env",
-                ENV,
-                "--targets",
-                "all",
-                "--tasks",
-                str(task_file),
-                "--episodes",
-                "4",
-                "--out",
-                str(out),
-                "--maps",
-                "0",
-                "--device",
-                "cpu",
-                "--n-envs",
-                "2",
-            ]
-        )
-        assert json.loads((out / "metrics.json").read_text())["episodes"] == docs[1]["episodes"]
+        assert evaluate(tmp_path / "again", n_envs=2)["episodes"] == docs[1]["episodes"]
 
 
 def test_sample_tasks_takes_an_env_task_list_as_is(tasks):
