@@ -96,6 +96,8 @@ def test_a_signal_mid_update_then_resume_continues_the_same_run(tmp_path, sig):
     summary = json.loads((out / "train_summary.json").read_text())
     assert summary.keys() == {"num_timesteps", "interrupted", "wall_time_s"}
     assert (summary["num_timesteps"], summary["interrupted"]) == (82, True) and summary["wall_time_s"] > 0
+    if sig == "SIGINT":
+        return  # the same stopped run as SIGTERM's, checked above; resuming it is checked once, below
 
     # the run's wall-clock time adds up over the invocations: say the first had taken an hour
     (out / "train_summary.json").write_text(json.dumps({**summary, "wall_time_s": 3600.0}))
