@@ -98,8 +98,10 @@ def test_predict_names_a_wrong_observation():
     "body, expected",
     [
         ("n_stepz: 10", r"unknown key 'n_stepz' \(did you mean 'n_steps'\?\)"),
-        # an rl-zoo key that `sb3-infonav train` does not read
-        ("frame_stack: 4", r"unknown key 'frame_stack'"),
+        # rl-zoo keys that `sb3-infonav train` does not apply: training without them would not be what the file says
+        ("frame_stack: 4", r"frame_stack: 4 is an rl-zoo key that sb3-infonav train does not apply.*sb3-infonav zoo train"),
+        ("normalize: true", r"normalize: True is an rl-zoo key that sb3-infonav train does not apply"),
+        ("env_wrapper: gymnasium.wrappers.TimeLimit", r"env_wrapper: 'gymnasium.wrappers.TimeLimit' is an rl-zoo key"),
         ("learning_rate: fast", r"learning_rate must be a number or lin_<number>, got 'fast' \(str\)"),
         ("use_rms_prop: 1", "use_rms_prop must be true or false, got 1"),
         (
@@ -124,6 +126,13 @@ def test_a_bad_config_names_the_file_and_key_and_leaves_no_run(tmp_path, body, e
     assert str(path) in message
     assert __import__("re").search(expected, message), message
     assert not out.exists()
+
+
+def test_rl_zoo_keys_that_ask_for_nothing_are_accepted(tmp_path):
+    # rl-zoo's own files spell the defaults out: normalize: false trains as without it
+    path = write_config(tmp_path, SMALL_CONFIG + "normalize: false\nframe_stack: null\nmonitor_kwargs: {}\nn_timesteps: 20")
+    assert main(["train", *TINY, "--config", str(path), "--out", str(tmp_path / "run")]) == 0
+    assert InfoNavA2C.load(tmp_path / "run" / "final_model.zip").num_timesteps == 20
 
 
 def test_a_linear_schedule_in_a_config_decays_the_learning_rate(tmp_path):

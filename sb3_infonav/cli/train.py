@@ -32,6 +32,9 @@ from sb3_infonav._data import zoo_configs_dir
 
 DEFAULT_CONFIG = "infonav_a2c.yml"
 DEFAULT_ENV = "InfoNav/SynthHouse-v0"
+#: rl-zoo keys that ``sb3-infonav train`` does not apply (``sb3-infonav zoo train`` does): refused unless they ask
+#: for nothing, so that no YAML trains other than it says
+NOT_APPLIED_ZOO_KEYS = ("normalize", "normalize_kwargs", "env_wrapper", "vec_env_wrapper", "frame_stack", "monitor_kwargs")
 #: keys of a zoo section that are not algorithm kwargs
 ZOO_KEYS = (
     "n_envs",
@@ -40,9 +43,8 @@ ZOO_KEYS = (
     "env_kwargs",
     "eval_env_kwargs",
     "callback",
-    "normalize",
-    "env_wrapper",
     "pretrain_encoder",
+    *NOT_APPLIED_ZOO_KEYS,
 )
 
 
@@ -248,6 +250,12 @@ def check_run(run: dict[str, Any]) -> None:
     source = f"{run['config_file']} [{run['env']}]"
     if "policy_kwargs" in hp:
         hp["policy_kwargs"] = parse_policy_kwargs(hp["policy_kwargs"])
+    for key in NOT_APPLIED_ZOO_KEYS:
+        if hp.get(key) not in (None, False, {}):
+            raise ValueError(
+                f"{source}: {key}: {hp[key]!r} is an rl-zoo key that sb3-infonav train does not apply; run this config "
+                "with `sb3-infonav zoo train`, where rl_zoo3 applies it, or remove the key"
+            )
     others = {}
     for name in ALGOS:
         try:
