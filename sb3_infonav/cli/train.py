@@ -29,23 +29,17 @@ from typing import Any
 import yaml
 
 from sb3_infonav._data import zoo_configs_dir
+from sb3_infonav.validation import RL_ZOO_KEYS
 
 DEFAULT_CONFIG = "infonav_a2c.yml"
 DEFAULT_ENV = "InfoNav/SynthHouse-v0"
-#: rl-zoo keys that ``sb3-infonav train`` does not apply (``sb3-infonav zoo train`` does): refused unless they ask
-#: for nothing, so that no YAML trains other than it says
-NOT_APPLIED_ZOO_KEYS = ("normalize", "normalize_kwargs", "env_wrapper", "vec_env_wrapper", "frame_stack", "monitor_kwargs")
+#: rl-zoo keys that ``sb3-infonav train`` applies itself
+APPLIED_ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "env_kwargs", "eval_env_kwargs", "callback")
+#: the other rl-zoo keys (``sb3-infonav zoo train`` applies them): refused unless they ask for nothing, so that no
+#: YAML trains other than it says
+NOT_APPLIED_ZOO_KEYS = tuple(sorted(RL_ZOO_KEYS - set(APPLIED_ZOO_KEYS)))
 #: keys of a zoo section that are not algorithm kwargs
-ZOO_KEYS = (
-    "n_envs",
-    "n_timesteps",
-    "policy",
-    "env_kwargs",
-    "eval_env_kwargs",
-    "callback",
-    "pretrain_encoder",
-    *NOT_APPLIED_ZOO_KEYS,
-)
+ZOO_KEYS = (*APPLIED_ZOO_KEYS, "pretrain_encoder", *NOT_APPLIED_ZOO_KEYS)
 
 
 def resolve_config_path(config: str | None) -> Path:
