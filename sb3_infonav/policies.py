@@ -256,6 +256,12 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         )
         return data
 
+    def set_training_mode(self, mode: bool) -> None:
+        # predict() calls this on every call: walking nn.Module.train over the policy's modules is about a tenth of a
+        # batch-one predict, so skip it when every module is already in that mode (train(mode) would change nothing)
+        if any(m.training != mode for m in self.modules()):
+            super().set_training_mode(mode)
+
     def predict(
         self,
         observation: np.ndarray | dict[str, np.ndarray],

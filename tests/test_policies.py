@@ -328,6 +328,27 @@ def test_state_dropout_hides_the_same_dimensions_of_views_and_goal_and_only_in_t
     assert InfoNavA2C.load(tmp_path / "model.zip", device="cpu").policy.mlp_extractor.state_dropout.p == 0.5
 
 
+@pytest.mark.parametrize("policy", ["MultiInputPolicy", "TDA3CPolicy"])
+def test_set_training_mode_puts_every_module_in_the_mode_even_one_switched_alone(policy):
+    # set_training_mode skips nn.Module.train when nothing would change: a module switched on its own must still follow
+    model = make_model(dict(thumbnail=4, fusion="match", freeze_encoder=True, state_dropout=0.5), policy=policy)
+    p = model.policy
+    p.set_training_mode(False)
+    assert not any(m.training for m in p.modules())
+    p.mlp_extractor.state_dropout.train()  # e.g. a user's hook, or a module left in training by other code
+    p.set_training_mode(False)
+    assert not any(m.training for m in p.modules())
+    p.set_training_mode(True)
+    # all in training but the frozen f, which its extractor keeps in eval mode (its cached states stay valid)
+    f_modules = {id(m) for m in p.features_extractor.f.modules()}
+    assert all(m.training for m in p.modules() if id(m) not in f_modules)
+    assert not any(m.training for m in p.features_extractor.f.modules())
+    p.set_training_mode(False)
+    p.mlp_extractor.train()
+    model.predict(_obs_batch(1))  # predict() sets the eval mode itself
+    assert not any(m.training for m in p.modules())
+
+
 def test_state_dropout_outside_0_1_is_a_clear_error():
     with pytest.raises(ValueError, match=r"state_dropout must be in \[0, 1\), got 1.0"):
         make_model(dict(state_dropout=1.0))
