@@ -203,7 +203,7 @@ class ModelPolicy(EvalPolicy):
         probability far from the goal costs the whole episode.
     :param move_temperature: sample the movement actions at this temperature (their probabilities raised to 1/T
         within their total, stop's probability kept, after ``stop_threshold``); 1 samples them as the policy gives
-        them. Above 1 fewer episodes run to the step limit (README "Results"). Another decoding rule to choose on
+        them. Above 1 fewer episodes run to the step limit (docs/RESULTS.md). Another decoding rule to choose on
         validation houses.
     :param latent_mean: an InfoNavPolicy acts on the posterior mean of z and samples only its actions (the paper
         samples both); another decoding rule

@@ -2,7 +2,7 @@
 # benchmarks/ab/default_dropout04_houses20.yml) for 500k steps instead of 250k. On those houses the training houses
 # lead the validation houses by -8 to +22 SR points at 250k steps, against 20-30 on the dataset's 32 houses (whose
 # validation SR stayed flat from 250k to 600k steps), so more steps may still generalize. Measured on seed 0 (the
-# 250k-step run continued; README "Results"): test SR 46.0 / 31.2 against 44.4 / 37.6 for the same run's best model
+# 250k-step run continued; docs/RESULTS.md): test SR 46.0 / 31.2 against 44.4 / 37.6 for the same run's best model
 # by 250k, so the extra steps buy nothing measurable there; it reaches the 45% aimed for on known targets. The
 # default (infonav_a2c.yml) has since doubled the training houses, unmeasured at 500k. About 2 h on 2 cores.
 #   sb3-infonav train --config infonav_a2c_long.yml

@@ -12,7 +12,7 @@
 InfoNav/SynthHouse-v0:
   # As infonav_a2c.yml (the CPU default), except: TDA3CPolicy (no imagination module), so no reconstruction and no KL.
   # Measured at 250k steps on these 160 training houses (docs/results/runs/td40_s*, 12 seeds), on 80 (train_houses: 20;
-  # td20_s*_val250, 3 seeds) and on the dataset's 32 (td04_s*, 3 seeds; README "Results").
+  # td20_s*_val250, 3 seeds) and on the dataset's 32 (td04_s*, 3 seeds; docs/RESULTS.md).
   n_envs: 6
   env_kwargs:
     train_houses: 40

@@ -1,6 +1,6 @@
 # default_pretrain16_geometry_replay.yml (the default) with AdamW, weight decay 0.05 on every trained parameter (f is frozen): a pull toward small weights against the controller memorizing the training houses.
 InfoNav/SynthHouse-v0:
-  # The CPU default; what it changes from the paper's configuration and why (each measured, see README "Results"):
+  # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
   # - f is pretrained on the objects visible in each view of the training houses (about 1.5 min), then frozen with
   #   its state of every image cached: an update becomes MLP-only, several times faster on a CPU, and f's
   #   features carry object identity from the start (val SR 2% -> 16-20% at 50-75k steps);

@@ -3,9 +3,9 @@
 # bfloat16 under torch.autocast, the parameters, the optimizer and the loss terms in float32. A replayed step, most of
 # the default's time, is 1.7x faster on this CPU (AVX-512 BF16; benchmarks/bench_replay_step.py); this asks whether
 # learning is the same at that speed. Over seeds 0, 1 and 3 it tests at 47.7 / 36.1 SR against float32's 46.0 / 38.1
-# on the same seeds (README "Results"): a tie, so the default stays float32.
+# on the same seeds (docs/RESULTS.md): a tie, so the default stays float32.
 InfoNav/SynthHouse-v0:
-  # The CPU default; what it changes from the paper's configuration and why (each measured, see README "Results"):
+  # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
   # - f is pretrained on the objects visible in each view of the training houses and on each visible class's
   #   distance and bearing (16 epochs, about 3 min), then frozen with its state of every image cached: an update
   #   becomes MLP-only, several times faster on a CPU, and f's features carry object identity from the start
@@ -18,9 +18,9 @@ InfoNav/SynthHouse-v0:
   # - the cross-entropy is to the set of shortest actions (ce_target), the terms are per-dimension means;
   # - each state is f(x) with the image average-pooled to 8x8 appended (thumbnail), and each view meets the
   #   target as [v, g, v*g, |v-g|] (fusion="match"): whether a view is the target's then reads their difference,
-  #   which carries over to unseen houses (stop-probe val AUC 0.79 -> 0.86; test SR in README "Results");
+  #   which carries over to unseen houses (stop-probe val AUC 0.79 -> 0.86; test SR in docs/RESULTS.md);
   # - state_dropout=0.4: in each training sample two fifths of the state dimensions are hidden, one mask for the
-  #   views and the goal, against the over-fitting of the 32 training houses (test SR in README "Results");
+  #   views and the goal, against the over-fitting of the 32 training houses (test SR in docs/RESULTS.md);
   # - 250k steps, the budget of the runs that measured it (without dropout, validation SR plateaued after about
   #   250k while training-house SR kept rising); best_model.zip is taken by validation SR.
   n_envs: 6

@@ -2,7 +2,7 @@
 # to p(z | f(x_t), a^gt_t) as a real bottleneck on what z carries of the target (the paper's regularizer; at
 # 1e-4 on per-dimension means it weighs almost nothing against the cross-entropy).
 InfoNav/SynthHouse-v0:
-  # The CPU default; what it changes from the paper's configuration and why (each measured, see README "Results"):
+  # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
   # - f is pretrained on the objects visible in each view of the training houses and on each visible class's
   #   distance and bearing (16 epochs, about 3 min), then frozen with its state of every image cached: an update
   #   becomes MLP-only, several times faster on a CPU, and f's features carry object identity from the start
@@ -15,7 +15,7 @@ InfoNav/SynthHouse-v0:
   # - the cross-entropy is to the set of shortest actions (ce_target), the terms are per-dimension means;
   # - each state is f(x) with the image average-pooled to 8x8 appended (thumbnail), and each view meets the
   #   target as [v, g, v*g, |v-g|] (fusion="match"): whether a view is the target's then reads their difference,
-  #   which carries over to unseen houses (stop-probe val AUC 0.79 -> 0.86; test SR in README "Results");
+  #   which carries over to unseen houses (stop-probe val AUC 0.79 -> 0.86; test SR in docs/RESULTS.md);
   # - 400k steps: validation SR plateaus after about 250k while training-house SR keeps rising (over-fitting),
   #   and best_model.zip is taken by validation SR.
   n_envs: 6

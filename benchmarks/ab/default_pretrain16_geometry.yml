@@ -1,6 +1,6 @@
 # The default SynthHouse config (zoo_configs/infonav_a2c.yml) with f pretrained for 16 epochs instead of 8, also on each visible class's distance and bearing (geometry_coef 1.0).
 InfoNav/SynthHouse-v0:
-  # The CPU default; what it changes from the paper's configuration and why (each measured, see README "Results"):
+  # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
   # - f is pretrained on the objects visible in each view of the training houses (about 1.5 min), then frozen with
   #   its state of every image cached: an update becomes MLP-only, several times faster on a CPU, and f's
   #   features carry object identity from the start (val SR 2% -> 16-20% at 50-75k steps);

@@ -1,6 +1,6 @@
 # default_pretrain16_geometry.yml with replay of labelled transitions: after each rollout's update, 4 more steps of the supervised terms on 256 transitions drawn from the last 30,000 (f is frozen, so they are f's cached states).
 InfoNav/SynthHouse-v0:
-  # The CPU default; what it changes from the paper's configuration and why (each measured, see README "Results"):
+  # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
   # - f is pretrained on the objects visible in each view of the training houses (about 1.5 min), then frozen with
   #   its state of every image cached: an update becomes MLP-only, several times faster on a CPU, and f's
   #   features carry object identity from the start (val SR 2% -> 16-20% at 50-75k steps);

@@ -1,6 +1,6 @@
 # default_pretrain16_geometry_replay.yml (the default) with an 8x8 thumbnail of each image appended to its state and the Siamese fusion [view, goal, view*goal, |view-goal|]: the stop probe (benchmarks/stop_probe.py --thumbnail 8) tells a goal view from another view of the goal object in unseen houses with AUC 0.86 against 0.79.
 InfoNav/SynthHouse-v0:
-  # The CPU default; what it changes from the paper's configuration and why (each measured, see README "Results"):
+  # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
   # - f is pretrained on the objects visible in each view of the training houses (about 1.5 min), then frozen with
   #   its state of every image cached: an update becomes MLP-only, several times faster on a CPU, and f's
   #   features carry object identity from the start (val SR 2% -> 16-20% at 50-75k steps);
