@@ -1,4 +1,5 @@
-"""The results tables (README "Results", docs/RESULTS.md) from ``sb3-infonav evaluate`` outputs: mean ± std over seeds per row and target split.
+"""The results tables (README "Results", docs/RESULTS.md) from ``sb3-infonav evaluate`` outputs: mean ± std over seeds
+per row and target split.
 
     python benchmarks/results_table.py --row "Ours=runs/eval/default_s*/test_{targets}" \\
         --row "TD-A3C(BC)=runs/eval/td_a3c_bc_s*/test_{targets}" --json docs/results/synthhouse_results.json
