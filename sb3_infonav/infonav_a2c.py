@@ -5,6 +5,7 @@ The loss of one update, each term computed once on the rollout batch:
     alpha * CE(pi(x_t, g), a^gt_t)                      predictive control (Eq. 5, first term)
   + beta  * ||s_{t+1} - f(x^gt_{t+1})||^2                reconstruction (second term)
   + gamma * KL(q(z | x_t, g) || p(z | f(x_t), a^gt_t))   (third term, closed form)
+  + prior_ce_coef * CE(pi(x_t, s^p_{t+1}), a^gt_t)       the controller on the prior's s_{t+1} (0 in the paper)
   + omega * (R_t - v(x_t, g))^2                          value (vf_coef)
   + pg_coef * A2C policy gradient + ent_coef * entropy   (0 in the paper; 1 and 0.01 give TD-A3C)
 
@@ -82,6 +83,8 @@ class LossTerms:
     :param visibility_loss: binary cross-entropy of the per-view "goal visible" logits to the dataset's labels
     :param goal_set_loss: binary cross-entropy of the per-view "a stop facing this view succeeds" logits to the
         oracle's goal set (0 without the policy's goal-set head)
+    :param prior_ce_loss: cross-entropy to a^gt_t of the controller acting on the prior's s_{t+1} (0 unless asked
+        for by ``prior_ce_coef``)
     :param oracle_accuracy: share of labelled states where the most likely action is a shortest one (one of
         ``oracle_shortest_actions``; a^gt_t itself for an env that gives only it)
     """
@@ -95,6 +98,7 @@ class LossTerms:
     oracle_accuracy: th.Tensor
     visibility_loss: th.Tensor
     goal_set_loss: th.Tensor
+    prior_ce_loss: th.Tensor
 
 
 class InfoNavA2C(A2C):
@@ -125,6 +129,10 @@ class InfoNavA2C(A2C):
         stop facing that view succeed (``info["goal_set_in_views"]``, the oracle's goal set). Not in the paper; the
         stop's own criterion for all four views, where the cross-entropy sees it for the front view only. Needs
         ``policy_kwargs=dict(goal_set_head=True)``
+    :param prior_ce_coef: weight of the cross-entropy of the controller acting on s^p_{t+1}, the next state generated
+        from the prior p(z | f(x_t), a^gt_t), held fixed. Not in the paper: there the controller only ever reads the
+        posterior's s_{t+1}, which can carry the target instead of the next view; this term asks it to tell the
+        action from the view that action leads to. Needs the conditional prior
     :param ce_target: ``"shortest_actions"`` maximizes the probability of the set of shortest first actions,
         log sum_{a in A*} pi(a | x_t, g) (most states have two or more, and no image tells which has the lowest id);
         ``"oracle_action"`` is the cross-entropy to the single label a^gt_t (ties broken to the lowest id)
@@ -189,6 +197,7 @@ class InfoNavA2C(A2C):
         ent_coef: float = 0.0,
         visibility_coef: float = 0.0,
         goal_set_coef: float = 0.0,
+        prior_ce_coef: float = 0.0,
         ce_target: str = "shortest_actions",
         loss_reduction: str = "mean",
         grad_share_interval: int = 100,
@@ -213,7 +222,7 @@ class InfoNavA2C(A2C):
         if loss_reduction not in ("mean", "sum"):
             raise ValueError(f"loss_reduction must be 'mean' or 'sum', got {loss_reduction!r}")
         self.ce_target, self.loss_reduction, self.grad_share_interval = ce_target, loss_reduction, int(grad_share_interval)
-        self.visibility_coef, self.goal_set_coef = visibility_coef, goal_set_coef
+        self.visibility_coef, self.goal_set_coef, self.prior_ce_coef = visibility_coef, goal_set_coef, prior_ce_coef
         self.detach_recon_target = detach_recon_target
         if replay_steps < 0 or replay_size < 0 or replay_batch_size < 1:
             raise ValueError(
@@ -369,7 +378,9 @@ class InfoNavA2C(A2C):
     @property
     def needs_oracle_labels(self) -> bool:
         """Whether a term of the loss reads a^gt_t or x^gt_{t+1}."""
-        return bool(self.ce_coef or self.recon_coef or self.kl_coef or self.visibility_coef or self.goal_set_coef)
+        return bool(
+            self.ce_coef or self.recon_coef or self.kl_coef or self.visibility_coef or self.goal_set_coef or self.prior_ce_coef
+        )
 
     def _setup_model(self) -> None:
         if self.rollout_buffer_class is None:
@@ -393,6 +404,11 @@ class InfoNavA2C(A2C):
             raise ValueError(
                 f"goal_set_coef={self.goal_set_coef} trains the policy's goal-set head, which it has not: "
                 "pass policy_kwargs=dict(goal_set_head=True)"
+            )
+        if self.prior_ce_coef and getattr(getattr(self.policy, "mlp_extractor", None), "prior", None) is None:
+            raise ValueError(
+                f"prior_ce_coef={self.prior_ce_coef} trains the controller on the conditional prior's s_{{t+1}}, which "
+                f"{type(self.policy).__name__} has not: use InfoNavPolicy with prior='conditional', or set prior_ce_coef=0"
             )
         if self.replay_steps:
             extractor = self.policy.features_extractor
@@ -523,6 +539,7 @@ class InfoNavA2C(A2C):
                 batch.oracle_next_views if self.recon_coef else None,
                 detach_target=self.detach_recon_target,
                 features=batch.features,
+                act_on_prior=bool(self.prior_ce_coef),
             )
         out = out.float() if self.autocast else out
         values = out.values.flatten()
@@ -550,15 +567,21 @@ class InfoNavA2C(A2C):
 
         # E_1: predictive control, -log pi(A* | f(x_t), s_{t+1}, a_{t-1}) for the set A* of shortest first actions
         # (its lowest id alone with ce_target="oracle_action")
-        log_pi = F.log_softmax(out.logits, dim=1)
-        shortest = (labels.oracle_shortest_actions.long().unsqueeze(1) >> th.arange(log_pi.shape[1], device=log_pi.device)) & 1
+        n_actions = out.logits.shape[1]
+        shortest = (labels.oracle_shortest_actions.long().unsqueeze(1) >> th.arange(n_actions, device=a_gt.device)) & 1
         shortest = shortest.bool() & (labelled.unsqueeze(1) > 0)
         if self.ce_target == "shortest_actions":
-            target = shortest | F.one_hot(a_gt.clamp(min=0), log_pi.shape[1]).bool()  # never an empty set where labelled
-            ce = -th.logsumexp(log_pi.masked_fill(~target, float("-inf")), dim=1)
+            target = shortest | F.one_hot(a_gt.clamp(min=0), n_actions).bool()  # never an empty set where labelled
         else:
-            ce = -log_pi.gather(1, a_gt.clamp(min=0).unsqueeze(1)).squeeze(1)
-        ce_loss = _masked_mean(ce, labelled)  # finite everywhere: the target set is never empty
+            target = F.one_hot(a_gt.clamp(min=0), n_actions).bool()
+
+        def cross_entropy(logits: th.Tensor) -> th.Tensor:
+            log_pi = F.log_softmax(logits, dim=1)
+            return _masked_mean(-th.logsumexp(log_pi.masked_fill(~target, float("-inf")), dim=1), labelled)
+
+        ce_loss = cross_entropy(out.logits)  # finite everywhere: the target set is never empty
+        # the same, acting on the prior's s_{t+1} (prior_ce_coef)
+        prior_ce_loss = out.logits.new_zeros(()) if out.prior_logits is None else cross_entropy(out.prior_logits)
         greedy = out.logits.argmax(dim=1)
         hit = shortest.gather(1, greedy.unsqueeze(1)).squeeze(1) | (greedy == a_gt)
         # in float64, so that 270 of 300 reads 0.9 and not 0.8999999762 (a threshold at 0.9 must hold there)
@@ -588,6 +611,7 @@ class InfoNavA2C(A2C):
             ce_loss=ce_loss,
             recon_loss=recon_loss,
             kl_loss=kl_loss,
+            prior_ce_loss=prior_ce_loss,
             visibility_loss=visibility_loss,
             goal_set_loss=goal_set_loss,
             oracle_accuracy=oracle_accuracy,
@@ -606,6 +630,7 @@ class InfoNavA2C(A2C):
             "entropy_loss": self.ent_coef,
             "visibility_loss": self.visibility_coef,
             "goal_set_loss": self.goal_set_coef,
+            "prior_ce_loss": self.prior_ce_coef,
         }
         return {name: w * terms[name] for name, w in weights.items() if w and name in terms}
 
@@ -623,7 +648,9 @@ class InfoNavA2C(A2C):
         sample = self.replay.sample(self.replay_batch_size)
         a_gt = sample.oracle_actions
         with self._autocast():
-            out = self.policy.evaluate_features(sample.features, a_gt.clamp(min=0), a_gt, sample.target_states)
+            out = self.policy.evaluate_features(
+                sample.features, a_gt.clamp(min=0), a_gt, sample.target_states, act_on_prior=bool(self.prior_ce_coef)
+            )
         terms = self.supervised_terms(out.float() if self.autocast else out, sample)
         self._optimize(self.weighted_terms(terms))
         return terms

@@ -50,6 +50,7 @@ class LabelledEvaluation:
     :param target_state: f(x^gt_{t+1}), from the same pass of f as the observation; None when not needed
     :param goal_logits: (N, n_views) logits that the goal is visible in each view
     :param goal_set_logits: (N, n_views) logits that a stop facing each view would succeed; None without the head
+    :param prior_logits: action logits of the controller acting on the prior's s_{t+1}, when asked for
     """
 
     values: th.Tensor
@@ -60,6 +61,7 @@ class LabelledEvaluation:
     target_state: th.Tensor | None = None
     goal_logits: th.Tensor | None = None
     goal_set_logits: th.Tensor | None = None
+    prior_logits: th.Tensor | None = None
 
     def float(self) -> LabelledEvaluation:
         """The same outputs in float32 (a pass under bfloat16 autocast gives bfloat16 ones), so that the loss terms
@@ -296,6 +298,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         oracle_next_views: th.Tensor | None = None,
         detach_target: bool = True,
         features: th.Tensor | None = None,
+        act_on_prior: bool = False,
     ) -> LabelledEvaluation:
         """The training pass: f runs once over the views, the target and the oracle next views together, then
         :meth:`evaluate_features`.
@@ -307,14 +310,20 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         :param detach_target: stop the gradient at f(x^gt_{t+1}), so that the reconstruction moves s_{t+1}
             towards the state of the true next view and not f towards the generated state
         :param features: the batch's features as the rollout stored them, or None (see :meth:`encode_labelled`)
+        :param act_on_prior: also the logits of acting on the prior's s_{t+1} (a policy with a conditional prior)
         """
         features, target_state = self.encode_labelled(obs, oracle_next_views, features)
         if target_state is not None and detach_target:
             target_state = target_state.detach()
-        return self.evaluate_features(features, actions, oracle_actions, target_state)
+        return self.evaluate_features(features, actions, oracle_actions, target_state, act_on_prior)
 
     def evaluate_features(
-        self, features: th.Tensor, actions: th.Tensor, oracle_actions: th.Tensor, target_state: th.Tensor | None = None
+        self,
+        features: th.Tensor,
+        actions: th.Tensor,
+        oracle_actions: th.Tensor,
+        target_state: th.Tensor | None = None,
+        act_on_prior: bool = False,
     ) -> LabelledEvaluation:
         """Everything of :meth:`evaluate_labelled` after f, from features f already gave (a replayed transition's).
 
@@ -322,6 +331,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         :param actions: actions taken (long, shape (N,))
         :param oracle_actions: a^gt_t (long, -1 where the oracle has none)
         :param target_state: f(x^gt_{t+1}), or None
+        :param act_on_prior: also the logits of acting on the prior's s_{t+1} (see :meth:`evaluate_labelled`)
         """
         raise NotImplementedError
 
@@ -495,13 +505,27 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         return self._get_action_dist_from_latent(latent)
 
     def evaluate_features(
-        self, features: th.Tensor, actions: th.Tensor, oracle_actions: th.Tensor, target_state: th.Tensor | None = None
+        self,
+        features: th.Tensor,
+        actions: th.Tensor,
+        oracle_actions: th.Tensor,
+        target_state: th.Tensor | None = None,
+        act_on_prior: bool = False,
     ) -> LabelledEvaluation:
         """Values, log-probabilities, logits and the imagination with the prior (see :meth:`evaluate_labelled`)."""
-        imagination = self.mlp_extractor.imagine(features, oracle_actions=oracle_actions)
+        imagination = self.mlp_extractor.imagine(features, oracle_actions=oracle_actions, act_on_prior=act_on_prior)
         values, log_prob, entropy, logits = self._evaluate(imagination.latent, actions)
+        prior_logits = None if imagination.prior_latent is None else self.action_net(imagination.prior_latent)
         return LabelledEvaluation(
-            values, log_prob, entropy, logits, imagination, target_state, imagination.goal_logits, imagination.goal_set_logits
+            values,
+            log_prob,
+            entropy,
+            logits,
+            imagination,
+            target_state,
+            imagination.goal_logits,
+            imagination.goal_set_logits,
+            prior_logits,
         )
 
 
@@ -575,10 +599,15 @@ class TDA3CPolicy(_SharedEncoderPolicy):
         return actions, self.value_net(latent), log_prob
 
     def evaluate_features(
-        self, features: th.Tensor, actions: th.Tensor, oracle_actions: th.Tensor, target_state: th.Tensor | None = None
+        self,
+        features: th.Tensor,
+        actions: th.Tensor,
+        oracle_actions: th.Tensor,
+        target_state: th.Tensor | None = None,
+        act_on_prior: bool = False,
     ) -> LabelledEvaluation:
         """Values, log-probabilities and logits of a labelled batch (no imagination: a^gt_t and f(x^gt_{t+1}) are
-        unused; the cross-entropy reads the logits)."""
+        unused, and so is ``act_on_prior``; the cross-entropy reads the logits)."""
         latent, goal_logits, goal_set_logits = self.mlp_extractor.forward_labelled(features)
         return LabelledEvaluation(*self._evaluate(latent, actions), goal_logits=goal_logits, goal_set_logits=goal_set_logits)
 

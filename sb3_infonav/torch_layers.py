@@ -526,6 +526,7 @@ class Imagination:
     :param goal_logits: (N, n_views) logits that the goal is visible in each view, when oracle actions were given
     :param goal_set_logits: (N, n_views) logits that a stop facing each view would succeed, when oracle actions
         were given and the fusion has the head
+    :param prior_latent: the controller's output on the prior's s_{t+1} (held fixed), when asked for
     """
 
     latent: th.Tensor
@@ -535,6 +536,7 @@ class Imagination:
     prior_next_state: th.Tensor | None = None
     goal_logits: th.Tensor | None = None
     goal_set_logits: th.Tensor | None = None
+    prior_latent: th.Tensor | None = None
 
 
 class ImaginationModule(nn.Module):
@@ -602,13 +604,19 @@ class ImaginationModule(nn.Module):
         self.latent_dim_pi = self.latent_dim_vf = self.controller.latent_dim
 
     def imagine(
-        self, features: th.Tensor, oracle_actions: th.Tensor | None = None, deterministic: bool = False
+        self,
+        features: th.Tensor,
+        oracle_actions: th.Tensor | None = None,
+        deterministic: bool = False,
+        act_on_prior: bool = False,
     ) -> Imagination:
         """Posterior, generated next state and controller latent; with oracle actions also the prior and its generation.
 
         :param features: output of :class:`InfoNavExtractor`
         :param oracle_actions: a^gt_t (long, -1 where unknown) during training, None when acting
         :param deterministic: take z as the posterior mean instead of a sample (test time)
+        :param act_on_prior: with oracle actions, also run the controller on the prior's s_{t+1} (see
+            ``InfoNavA2C(prior_ce_coef=)``)
         """
         views, goal, prev = split_features(features, self.layout)
         views, goal = self.state_dropout(views, goal)
@@ -635,8 +643,18 @@ class ImaginationModule(nn.Module):
             z_prior = prior[0] + (0.5 * prior[1]).exp() * th.randn_like(prior[0])
             # one generator pass for the posterior and the prior sample
             next_state, prior_next_state = self.generator(th.cat([z, z_prior])).split(z.shape[0])
-        latent = self.controller(front, next_state, prev)
-        return Imagination(latent, next_state, (mean, log_var), prior, prior_next_state, goal_logits, goal_set_logits)
+        prior_latent = None
+        if act_on_prior and prior_next_state is not None:
+            # one controller pass for both; the prior's s_{t+1} held fixed, so that only the controller learns from it
+            # to read a generated next state as the view its action leads to
+            latent, prior_latent = self.controller(
+                front.repeat(2, 1), th.cat([next_state, prior_next_state.detach()]), prev.repeat(2, 1)
+            ).split(z.shape[0])
+        else:
+            latent = self.controller(front, next_state, prev)
+        return Imagination(
+            latent, next_state, (mean, log_var), prior, prior_next_state, goal_logits, goal_set_logits, prior_latent
+        )
 
     def forward(self, features: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
         latent = self.imagine(features, deterministic=deterministic).latent

@@ -295,3 +295,39 @@ def test_ema_decay_averages_every_step_acts_with_the_average_and_survives_save_a
 def test_ema_decay_outside_0_1_is_refused(bad):
     with pytest.raises(ValueError, match="ema_decay"):
         make_model(ema_decay=bad)
+
+
+def test_the_prior_cross_entropy_trains_the_controller_to_read_the_priors_next_state():
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=4, seed=0, env_kwargs=dict(resolution=16))
+    with pytest.raises(ValueError, match=r"prior_ce_coef=1.0 .*TDA3CPolicy"):
+        InfoNavA2C("TDA3CPolicy", env, seed=0, device="cpu", prior_ce_coef=1.0, policy_kwargs=SMALL_TDA3C)
+    with pytest.raises(ValueError, match=r"conditional"):
+        make_model(env, prior_ce_coef=1.0, policy_kwargs={**SMALL_POLICY, "prior": "standard_normal"})
+    model = make_model(env, n_steps=50, prior_ce_coef=1.0, use_rms_prop=False, learning_rate=1e-3)
+    batch = next(collect(model).get(batch_size=None))
+    model.policy.set_training_mode(False)
+    terms = model.loss_terms(batch)
+    assert terms.prior_ce_loss.item() > 0
+    # the prior's s_{t+1} is held fixed: the term moves the controller and the action head, not the prior or generator
+    module = model.policy.mlp_extractor
+    model.policy.optimizer.zero_grad()
+    terms.prior_ce_loss.backward()
+    for part in (module.prior, module.generator, module.posterior):
+        assert all(p.grad is None or not p.grad.any() for p in part.parameters())
+    assert any(p.grad is not None and p.grad.any() for p in module.controller.parameters())
+    # the posterior's pass is the same with and without the term (one controller pass for both)
+    plain = make_model(env, n_steps=50)
+    plain.policy.load_state_dict(model.policy.state_dict())
+    plain.policy.set_training_mode(False)
+    th.manual_seed(0)
+    a = model.loss_terms(batch)
+    th.manual_seed(0)
+    b = plain.loss_terms(batch)
+    assert th.allclose(a.ce_loss, b.ce_loss) and th.allclose(a.recon_loss, b.recon_loss)
+    assert b.prior_ce_loss.item() == 0.0
+    before = terms.prior_ce_loss.item()
+    for _ in range(40):
+        model.policy.set_training_mode(True)
+        model._optimize({"prior_ce_loss": model.loss_terms(batch).prior_ce_loss})
+    model.policy.set_training_mode(False)
+    assert model.loss_terms(batch).prior_ce_loss.item() < 0.7 * before
