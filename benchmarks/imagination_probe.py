@@ -79,7 +79,7 @@ class ImaginedPolicy(ev.ModelPolicy):
             module: ImaginationModule = policy.mlp_extractor
             imagination = module.imagine(features, oracle_actions=th.as_tensor([given]))
             views, _, prev = split_features(features, module.layout)
-            latent = module.controller(views[:, 0], imagination.prior_next_state, prev)
+            latent = module.controller(module.current_state(views), imagination.prior_next_state, prev)
             action = policy._get_action_dist_from_latent(latent).get_actions(deterministic=False)
         return action.cpu().numpy(), state
 

@@ -382,6 +382,8 @@ class InfoNavPolicy(_SharedEncoderPolicy):
     :param activation_fn: activation of the MLPs (f uses LeakyReLU(0.1) in its convolutions)
     :param linear_generator: the generator's last layer is linear (see :class:`~sb3_infonav.torch_layers.ImaginationModule`)
     :param embed_prior_action: the prior reads an embedding of a^gt_t, not the one-hot
+    :param controller_input: ``"front"`` (the paper's f(x_t)) or ``"views"``: what of x_t the controller reads beside
+        s_{t+1} (see :class:`~sb3_infonav.torch_layers.ImaginationModule`)
     :param freeze_encoder: keep f fixed and cache its states (with pretrained weights, ``InfoNavA2C(encoder_weights=)``)
     :param thumbnail: append each image average-pooled to this many pixels a side to its state (0: f(x) alone;
         see :class:`~sb3_infonav.torch_layers.InfoNavExtractor`)
@@ -420,6 +422,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         activation_fn: type[nn.Module] = nn.ReLU,
         linear_generator: bool = True,
         embed_prior_action: bool = True,
+        controller_input: str = "front",
         features_extractor_class: type[InfoNavExtractor] = InfoNavExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         **kwargs: Any,
@@ -427,7 +430,10 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         if posterior_input not in ("views", "front"):
             raise ValueError(f"posterior_input must be 'views' or 'front' (Ours-FroView), got {posterior_input!r}")
         self.latent_dim, self.posterior_input, self.generator, self.prior = latent_dim, posterior_input, generator, prior
+        if controller_input not in ("front", "views"):
+            raise ValueError(f"controller_input must be 'front' or 'views', got {controller_input!r}")
         self.linear_generator, self.embed_prior_action = linear_generator, embed_prior_action
+        self.controller_input = controller_input
         super().__init__(
             observation_space,
             action_space,
@@ -456,6 +462,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             fusion=self.fusion,
             state_dropout=self.state_dropout,
             goal_set_head=self.goal_set_head,
+            controller_input=self.controller_input,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
@@ -467,6 +474,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             prior=self.prior,
             linear_generator=self.linear_generator,
             embed_prior_action=self.embed_prior_action,
+            controller_input=self.controller_input,
         )
         return data
 

@@ -502,16 +502,20 @@ class Controller(nn.Module):
     :param n_prev: size of the one-hot previous action
     :param arch: hidden widths (the paper: 1024, 512, 256)
     :param activation_fn: activation
+    :param n_current: states of x_t it reads (1: the front view; 4: all four views)
     """
 
-    def __init__(self, state_dim: int, n_prev: int, arch: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU) -> None:
+    def __init__(
+        self, state_dim: int, n_prev: int, arch: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU, n_current: int = 1
+    ) -> None:
         super().__init__()
         self.prev_action_embedding = mlp(n_prev, [state_dim], activation_fn)
-        self.net = mlp(3 * state_dim, arch, activation_fn)
+        self.net = mlp((n_current + 2) * state_dim, arch, activation_fn)
         self.latent_dim = int(arch[-1])
 
-    def forward(self, front: th.Tensor, next_state: th.Tensor, prev_action: th.Tensor) -> th.Tensor:
-        return self.net(th.cat([front, next_state, self.prev_action_embedding(prev_action)], dim=1))
+    def forward(self, current: th.Tensor, next_state: th.Tensor, prev_action: th.Tensor) -> th.Tensor:
+        """:param current: f(x_t), (N, n_current * state_dim)"""
+        return self.net(th.cat([current, next_state, self.prev_action_embedding(prev_action)], dim=1))
 
 
 @dataclass
@@ -557,6 +561,10 @@ class ImaginationModule(nn.Module):
     :param fusion: how each view state is joined with the goal state (see :class:`ViewTargetFusion`)
     :param state_dropout: hide this share of the state dimensions of each training sample (see :class:`StateDropout`)
     :param goal_set_head: the fusion also gives the per-view goal-set logits (see :class:`ViewTargetFusion`)
+    :param controller_input: what of x_t the controller reads beside s_{t+1}: ``"front"`` (the front view's state, the
+        paper's f(x_t)) or ``"views"`` (all four views' states: then the view a turn leads to is among its inputs, and
+        which action leads from x_t to an imagined s_{t+1} is well posed for turns too). The target reaches the action
+        only through s_{t+1} either way
     """
 
     def __init__(
@@ -573,8 +581,11 @@ class ImaginationModule(nn.Module):
         fusion: str = "concat",
         state_dropout: float = 0.0,
         goal_set_head: bool = False,
+        controller_input: str = "front",
     ) -> None:
         super().__init__()
+        if controller_input not in ("front", "views"):
+            raise ValueError(f"controller_input must be 'front' or 'views', got {controller_input!r}")
         if generator not in ("stochastic", "deterministic"):
             raise ValueError(f"generator must be 'stochastic' or 'deterministic' (Ours-NoGen), got {generator!r}")
         if prior not in ("conditional", "standard_normal"):
@@ -600,7 +611,9 @@ class ImaginationModule(nn.Module):
             self.generator = mlp(latent_dim, [s, s], activation_fn, last_activation=not linear_generator)
         else:
             self.generator = mlp(fused_dim, [2 * s, s, s], activation_fn, last_activation=not linear_generator)
-        self.controller = Controller(s, extractor.n_prev, controller_arch, activation_fn)
+        self.controller_input = controller_input
+        n_current = extractor.n_views if controller_input == "views" else 1
+        self.controller = Controller(s, extractor.n_prev, controller_arch, activation_fn, n_current)
         self.latent_dim_pi = self.latent_dim_vf = self.controller.latent_dim
 
     def imagine(
@@ -621,13 +634,14 @@ class ImaginationModule(nn.Module):
         views, goal, prev = split_features(features, self.layout)
         views, goal = self.state_dropout(views, goal)
         front = views[:, 0]
+        current = self.current_state(views)
         fused = self.fusion(views, goal)
         goal_logits = goal_set_logits = None
         if oracle_actions is not None:
             goal_logits, goal_set_logits = self.fusion.goal_logits(fused), self.fusion.goal_set_logits(fused)
         if self.posterior is None:
             next_state = self.generator(fused)
-            latent = self.controller(front, next_state, prev)
+            latent = self.controller(current, next_state, prev)
             return Imagination(latent, next_state, goal_logits=goal_logits, goal_set_logits=goal_set_logits)
         mean, log_var = self.posterior(fused)
         z = mean if deterministic else mean + (0.5 * log_var).exp() * th.randn_like(mean)
@@ -648,13 +662,17 @@ class ImaginationModule(nn.Module):
             # one controller pass for both; the prior's s_{t+1} held fixed, so that only the controller learns from it
             # to read a generated next state as the view its action leads to
             latent, prior_latent = self.controller(
-                front.repeat(2, 1), th.cat([next_state, prior_next_state.detach()]), prev.repeat(2, 1)
+                current.repeat(2, 1), th.cat([next_state, prior_next_state.detach()]), prev.repeat(2, 1)
             ).split(z.shape[0])
         else:
-            latent = self.controller(front, next_state, prev)
+            latent = self.controller(current, next_state, prev)
         return Imagination(
             latent, next_state, (mean, log_var), prior, prior_next_state, goal_logits, goal_set_logits, prior_latent
         )
+
+    def current_state(self, views: th.Tensor) -> th.Tensor:
+        """What the controller reads of x_t, from the view states (N, n_views, state_dim)."""
+        return views.flatten(1) if self.controller_input == "views" else views[:, 0]
 
     def forward(self, features: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
         latent = self.imagine(features, deterministic=deterministic).latent

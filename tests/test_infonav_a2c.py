@@ -13,6 +13,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecTran
 
 from sb3_infonav import InfoNavA2C, TDA3CPolicy
 from sb3_infonav.buffers import InfoNavRolloutBuffer
+from sb3_infonav.torch_layers import split_features
 
 SMOKE_STEPS = 90_000  # about 7 minutes on one core
 
@@ -331,3 +332,31 @@ def test_the_prior_cross_entropy_trains_the_controller_to_read_the_priors_next_s
         model._optimize({"prior_ce_loss": model.loss_terms(batch).prior_ce_loss})
     model.policy.set_training_mode(False)
     assert model.loss_terms(batch).prior_ce_loss.item() < 0.7 * before
+
+
+def test_a_controller_reading_all_four_views_trains_saves_and_loads(tmp_path):
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=2, seed=0, env_kwargs=dict(resolution=16))
+    with pytest.raises(ValueError, match=r"controller_input must be 'front' or 'views', got 'all'"):
+        make_model(env, policy_kwargs={**SMALL_POLICY, "controller_input": "all"})
+    model = make_model(env, n_steps=20, prior_ce_coef=1.0, policy_kwargs={**SMALL_POLICY, "controller_input": "views"})
+    module = model.policy.mlp_extractor
+    s = model.policy.features_extractor.state_dim
+    assert module.controller.net[0].in_features == 6 * s  # four views, s_{t+1}, a_{t-1}
+    # the side views reach the controller: with s_{t+1} held, view 2's state moves its latent (not the front-only one's)
+    features = model.policy.extract_features(model.policy.obs_to_tensor(env.reset())[0])
+    front_only = make_model(env)
+    for m, reads_side_views in ((model, True), (front_only, False)):
+        m.policy.set_training_mode(False)
+        mod = m.policy.mlp_extractor
+        views, _, prev = split_features(features, mod.layout)
+        moved = views.clone()
+        moved[:, 2] += 1.0
+        with th.no_grad():
+            next_state = mod.imagine(features, deterministic=True).next_state
+            a = mod.controller(mod.current_state(views), next_state, prev)
+            b = mod.controller(mod.current_state(moved), next_state, prev)
+        assert th.allclose(a, b) != reads_side_views
+    model.learn(40)
+    model.save(tmp_path / "model.zip")
+    loaded = InfoNavA2C.load(tmp_path / "model.zip", env=env, device="cpu")
+    assert loaded.policy.controller_input == "views" and loaded.prior_ce_coef == 1.0
