@@ -430,8 +430,6 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         if posterior_input not in ("views", "front"):
             raise ValueError(f"posterior_input must be 'views' or 'front' (Ours-FroView), got {posterior_input!r}")
         self.latent_dim, self.posterior_input, self.generator, self.prior = latent_dim, posterior_input, generator, prior
-        if controller_input not in ("front", "views"):
-            raise ValueError(f"controller_input must be 'front' or 'views', got {controller_input!r}")
         self.linear_generator, self.embed_prior_action = linear_generator, embed_prior_action
         self.controller_input = controller_input
         super().__init__(
