@@ -384,6 +384,8 @@ class InfoNavPolicy(_SharedEncoderPolicy):
     :param embed_prior_action: the prior reads an embedding of a^gt_t, not the one-hot
     :param controller_input: ``"front"`` (the paper's f(x_t)) or ``"views"``: what of x_t the controller reads beside
         s_{t+1} (see :class:`~sb3_infonav.torch_layers.ImaginationModule`)
+    :param prior_input: ``"front"`` (the paper's f(x_t)) or ``"views"``: what of x_t the conditional prior reads
+        beside a^gt_t (see :class:`~sb3_infonav.torch_layers.ImaginationModule`)
     :param freeze_encoder: keep f fixed and cache its states (with pretrained weights, ``InfoNavA2C(encoder_weights=)``)
     :param thumbnail: append each image average-pooled to this many pixels a side to its state (0: f(x) alone;
         see :class:`~sb3_infonav.torch_layers.InfoNavExtractor`)
@@ -423,6 +425,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         linear_generator: bool = True,
         embed_prior_action: bool = True,
         controller_input: str = "front",
+        prior_input: str = "front",
         features_extractor_class: type[InfoNavExtractor] = InfoNavExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         **kwargs: Any,
@@ -431,7 +434,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             raise ValueError(f"posterior_input must be 'views' or 'front' (Ours-FroView), got {posterior_input!r}")
         self.latent_dim, self.posterior_input, self.generator, self.prior = latent_dim, posterior_input, generator, prior
         self.linear_generator, self.embed_prior_action = linear_generator, embed_prior_action
-        self.controller_input = controller_input
+        self.controller_input, self.prior_input = controller_input, prior_input
         super().__init__(
             observation_space,
             action_space,
@@ -461,6 +464,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             state_dropout=self.state_dropout,
             goal_set_head=self.goal_set_head,
             controller_input=self.controller_input,
+            prior_input=self.prior_input,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
@@ -473,6 +477,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             linear_generator=self.linear_generator,
             embed_prior_action=self.embed_prior_action,
             controller_input=self.controller_input,
+            prior_input=self.prior_input,
         )
         return data
 

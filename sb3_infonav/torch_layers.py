@@ -565,6 +565,9 @@ class ImaginationModule(nn.Module):
         paper's f(x_t)) or ``"views"`` (all four views' states: then the view a turn leads to is among its inputs, and
         which action leads from x_t to an imagined s_{t+1} is well posed for turns too). The target reaches the action
         only through s_{t+1} either way
+    :param prior_input: what of x_t the conditional prior reads beside a^gt_t: ``"front"`` (the front view's state,
+        Fig. 6(c)) or ``"views"`` (all four views' states: the view a turn leads to is then among its inputs, so
+        p(z | x_t, a^gt_t) can be a forward model for turns, not only for the steps it must guess)
     """
 
     def __init__(
@@ -582,10 +585,13 @@ class ImaginationModule(nn.Module):
         state_dropout: float = 0.0,
         goal_set_head: bool = False,
         controller_input: str = "front",
+        prior_input: str = "front",
     ) -> None:
         super().__init__()
         if controller_input not in ("front", "views"):
             raise ValueError(f"controller_input must be 'front' or 'views', got {controller_input!r}")
+        if prior_input not in ("front", "views"):
+            raise ValueError(f"prior_input must be 'front' or 'views', got {prior_input!r}")
         if generator not in ("stochastic", "deterministic"):
             raise ValueError(f"generator must be 'stochastic' or 'deterministic' (Ours-NoGen), got {generator!r}")
         if prior not in ("conditional", "standard_normal"):
@@ -603,15 +609,16 @@ class ImaginationModule(nn.Module):
             # q(z | x_t, g): the fused states 4s -> 2s -> s -> (mean, log-variance) (authors: 2048 -> 1024 -> 512 -> 512)
             self.posterior = DiagonalGaussian(fused_dim, [2 * s, s], latent_dim, activation_fn)
             if self.conditional_prior:
-                # p(z | f(x_t), a^gt_t): the front-view state and the oracle action (Fig. 6(c))
+                # p(z | f(x_t), a^gt_t): the front-view state (Fig. 6(c)) or all four, and the oracle action
                 self.prior_action_embedding = mlp(n_actions, [s], activation_fn) if embed_prior_action else nn.Identity()
                 a_dim = s if embed_prior_action else n_actions
-                self.prior = DiagonalGaussian(s + a_dim, [s, s], latent_dim, activation_fn)
+                x_dim = extractor.n_views * s if prior_input == "views" else s
+                self.prior = DiagonalGaussian(x_dim + a_dim, [s, s], latent_dim, activation_fn)
             # p(s_{t+1} | z), shared by posterior and prior samples
             self.generator = mlp(latent_dim, [s, s], activation_fn, last_activation=not linear_generator)
         else:
             self.generator = mlp(fused_dim, [2 * s, s, s], activation_fn, last_activation=not linear_generator)
-        self.controller_input = controller_input
+        self.controller_input, self.prior_input = controller_input, prior_input
         n_current = extractor.n_views if controller_input == "views" else 1
         self.controller = Controller(s, extractor.n_prev, controller_arch, activation_fn, n_current)
         self.latent_dim_pi = self.latent_dim_vf = self.controller.latent_dim
@@ -653,7 +660,8 @@ class ImaginationModule(nn.Module):
             next_state = self.generator(z)
         else:
             one_hot = nn.functional.one_hot(oracle_actions.clamp(min=0), self.n_actions).to(front.dtype)
-            prior = self.prior(th.cat([front, self.prior_action_embedding(one_hot)], dim=1))
+            x_prior = views.flatten(1) if self.prior_input == "views" else front
+            prior = self.prior(th.cat([x_prior, self.prior_action_embedding(one_hot)], dim=1))
             z_prior = prior[0] + (0.5 * prior[1]).exp() * th.randn_like(prior[0])
             # one generator pass for the posterior and the prior sample
             next_state, prior_next_state = self.generator(th.cat([z, z_prior])).split(z.shape[0])

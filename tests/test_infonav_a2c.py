@@ -360,3 +360,29 @@ def test_a_controller_reading_all_four_views_trains_saves_and_loads(tmp_path):
     model.save(tmp_path / "model.zip")
     loaded = InfoNavA2C.load(tmp_path / "model.zip", env=env, device="cpu")
     assert loaded.policy.controller_input == "views" and loaded.prior_ce_coef == 1.0
+
+
+def test_a_prior_reading_all_four_views_trains_saves_and_loads(tmp_path):
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=2, seed=0, env_kwargs=dict(resolution=16))
+    with pytest.raises(ValueError, match=r"prior_input must be 'front' or 'views', got 'side'"):
+        make_model(env, policy_kwargs={**SMALL_POLICY, "prior_input": "side"})
+    model = make_model(env, n_steps=20, policy_kwargs={**SMALL_POLICY, "prior_input": "views"})
+    s = model.policy.features_extractor.state_dim
+    assert model.policy.mlp_extractor.prior.trunk[0].in_features == 5 * s  # four views and the embedded a^gt_t
+    # the side views reach the prior (not the front-only one's); the controller still reads the front view alone
+    features = model.policy.extract_features(model.policy.obs_to_tensor(env.reset())[0])
+    a_gt = th.tensor([0, 4])
+    for m, reads_side_views in ((model, True), (make_model(env), False)):
+        m.policy.set_training_mode(False)
+        mod = m.policy.mlp_extractor
+        moved = features.clone()
+        moved[:, 2 * s : 3 * s] += 1.0  # view 2's state (see split_features)
+        with th.no_grad():
+            p, q = mod.imagine(features, a_gt).prior, mod.imagine(moved, a_gt).prior
+        assert th.allclose(p[0], q[0]) != reads_side_views
+    assert model.policy.mlp_extractor.controller.net[0].in_features == 3 * s  # front view, s_{t+1}, a_{t-1}
+    model.learn(40)
+    model.save(tmp_path / "model.zip")
+    loaded = InfoNavA2C.load(tmp_path / "model.zip", env=env, device="cpu")
+    assert loaded.policy.prior_input == "views"
+    assert th.equal(loaded.policy.mlp_extractor.prior.trunk[0].weight, model.policy.mlp_extractor.prior.trunk[0].weight)
