@@ -1,0 +1,179 @@
+"""Is the imagined next view the right one? Nearest neighbours of s_{t+1} among the views each action leads to.
+
+On the states an agent visits (its own sampled actions, as ``sb3-infonav evaluate`` runs it), every movement action
+a leads to a next view x^a_{t+1} (the front view of the state it reaches; blocked actions have none). The
+imagination is judged against their states f(x^a_{t+1}), the reconstruction's targets:
+
+- ``posterior``: s_{t+1} from q(z | x_t, g) (its mean, and a sample). If its nearest candidate is the view of a
+  shortest action as often as the controller's argmax is one, the controller acts on a next view it imagined; if
+  the nearest candidate is no better than chance, s_{t+1} is a code the controller reads, not a next view;
+- ``prior``: s_{t+1} from p(z | x_t, a) for every unblocked a (its mean, and a sample), nearest to f(x^a_{t+1})
+  among the candidates: how well the prior forecasts what each action shows, split into turns (whose next view is
+  a side view of x_t) and steps;
+- R^2 of each s_{t+1} against f(x^gt_{t+1}) (1 - squared error / the targets' variance about their mean), beside
+  that of the front view's own state taken for the next one (``front_copy``).
+
+    python benchmarks/next_view_probe.py runs/houses40_s11/best_model.zip --split test --targets known \
+        --json docs/results/next_view_probe_houses40_s11_known.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from sb3_infonav import evaluation as ev
+from sb3_infonav.scenes.scene_graph import ACTIONS
+from sb3_infonav.torch_layers import ImaginationModule, split_features
+
+STOP = ACTIONS.index("stop")
+TURNS = (ACTIONS.index("rotate_ccw"), ACTIONS.index("rotate_cw"))
+
+
+def collect(model: Any, env: Any, tasks: list, seed: int) -> dict[str, Any]:
+    """Observations, candidate next views (N, STOP, H, W, C), their mask, shortest-action sets and a^gt of the
+    visited states where the oracle moves (a goal state's label is the stop, with no next view)."""
+    obs_rows: list[dict[str, np.ndarray]] = []
+    candidates, valid, shortest, oracle = [], [], [], []
+    for i, task in enumerate(tasks):
+        obs, _ = env.reset(seed=seed + i, options={"task": task})
+        done = False
+        while not done:
+            base = env.unwrapped
+            s, rt = base._state, base._rt
+            label = base.oracle_action()
+            if label != STOP:
+                nxt = rt.transitions[s][:STOP]
+                obs_rows.append({k: np.asarray(v).copy() for k, v in obs.items()})
+                candidates.append(rt.images[[n if n >= 0 else s for n in nxt]])
+                valid.append([n >= 0 for n in nxt])
+                shortest.append(base._shortest_actions[s])
+                oracle.append(label)
+            action, _ = model.predict(obs, deterministic=False)
+            obs, _, terminated, truncated, _ = env.step(int(action))
+            done = terminated or truncated
+    stacked = {k: np.stack([o[k] for o in obs_rows]) for k in obs_rows[0]}
+    return dict(
+        obs=stacked, candidates=np.stack(candidates), valid=np.array(valid), shortest=shortest, oracle=np.array(oracle)
+    )
+
+
+def nearest(states: th.Tensor, cand: th.Tensor, valid: th.Tensor) -> th.Tensor:
+    """Index of the nearest valid candidate state (N, A, D) to each state (N, D)."""
+    d = (cand - states[:, None]).pow(2).sum(-1)
+    return d.masked_fill(~valid, float("inf")).argmin(1)
+
+
+def r2(pred: th.Tensor, target: th.Tensor) -> float:
+    return float(1 - (pred - target).pow(2).sum() / (target - target.mean(0)).pow(2).sum())
+
+
+def probe(model: Any, data: dict[str, Any], seed: int) -> dict[str, Any]:
+    policy = model.policy
+    module = policy.mlp_extractor
+    if not (isinstance(module, ImaginationModule) and module.prior is not None):
+        raise ValueError("the probe needs an InfoNavPolicy with the conditional prior p(z | x_t, a^gt_t)")
+    policy.set_training_mode(False)
+    th.manual_seed(seed)
+    n, n_moves = len(data["oracle"]), STOP
+    valid = th.as_tensor(data["valid"])
+    in_set = th.zeros(n, n_moves, dtype=th.bool)
+    for i, bits in enumerate(data["shortest"]):  # bit a: a starts a shortest path
+        in_set[i] = th.tensor([bool(bits >> a & 1) for a in range(n_moves)])
+    a_gt = th.as_tensor(data["oracle"])
+    rows = th.arange(n)
+    with th.no_grad():
+        obs_t, _ = policy.obs_to_tensor(data["obs"])
+        features = policy.extract_features(obs_t)
+        images = th.as_tensor(data["candidates"].reshape(-1, *data["candidates"].shape[2:]))
+        if images.shape[1:] != obs_t["view_0"].shape[1:]:
+            images = images.permute(0, 3, 1, 2)  # stored channel-last, observed channel-first
+        cand = policy.features_extractor.encode_images(policy._preprocess_image(images)).reshape(n, n_moves, -1)
+        target = cand[rows, a_gt]
+        views, goal, prev = split_features(features, module.layout)
+        mean, log_var = module.posterior(module.fusion(*module.state_dropout(views, goal)))
+        z = mean + (0.5 * log_var).exp() * th.randn_like(mean)
+        post = {"mean": module.generator(mean), "sample": module.generator(z)}
+        # the controller as the agent acts (z sampled): how often is its argmax a shortest action?
+        greedy = policy.action_net(module.controller(module.current_state(views), post["sample"], prev)).argmax(1)
+        chance = (in_set & valid).sum(1).float() / valid.sum(1).float()
+        out: dict[str, Any] = {"n_states": n, "chance_nearest_in_shortest": float(chance.mean())}
+        is_move = greedy < n_moves  # a stop is never among the moves' shortest actions here
+        out["controller_argmax_in_shortest"] = float((in_set[rows, greedy.clamp(max=n_moves - 1)] & is_move).float().mean())
+        for k, s in post.items():
+            nn_a = nearest(s, cand, valid)
+            out[f"posterior_{k}_nearest_in_shortest"] = float(in_set[rows, nn_a].float().mean())
+            out[f"posterior_{k}_nearest_is_gt"] = float((nn_a == a_gt).float().mean())
+            out[f"posterior_{k}_r2"] = r2(s, target)
+        # the prior for every movement action: does it forecast what that action shows?
+        for k in ("mean", "sample"):
+            hits, turn_hits, step_hits, turn_n, step_n = 0.0, 0.0, 0.0, 0.0, 0.0
+            for a in range(n_moves):
+                m = valid[:, a]
+                s = _prior_next_state(module, features[m], a, k == "mean")
+                hit = (nearest(s, cand[m], valid[m]) == a).float().sum().item()
+                hits += hit
+                if a in TURNS:
+                    turn_hits, turn_n = turn_hits + hit, turn_n + m.sum().item()
+                else:
+                    step_hits, step_n = step_hits + hit, step_n + m.sum().item()
+            out[f"prior_{k}_forecasts_its_action"] = hits / float(valid.sum())
+            out[f"prior_{k}_forecasts_turns"] = turn_hits / max(turn_n, 1.0)
+            out[f"prior_{k}_forecasts_steps"] = step_hits / max(step_n, 1.0)
+            s_gt = th.cat([_prior_next_state(module, features[a_gt == a], a, k == "mean") for a in range(n_moves)])
+            order = th.cat([rows[a_gt == a] for a in range(n_moves)])
+            out[f"prior_{k}_gt_r2"] = r2(s_gt, target[order])
+        out["chance_nearest_is_given"] = float((1.0 / valid.sum(1).float()).mean())
+        # the simplest forecast: the next view is the front view (right for no action, close for small steps)
+        front = views[:, 0]
+        out["front_copy_gt_r2"] = r2(front, target)
+        out["front_copy_nearest_is_gt"] = float((nearest(front, cand, valid) == a_gt).float().mean())
+    return out
+
+
+def _prior_next_state(module: ImaginationModule, features: th.Tensor, action: int, use_mean: bool) -> th.Tensor:
+    a = th.full((len(features),), action, dtype=th.long)
+    views, _, _ = split_features(features, module.layout)
+    one_hot = th.nn.functional.one_hot(a, module.n_actions).to(features.dtype)
+    x = views.flatten(1) if getattr(module, "prior_input", "front") == "views" else views[:, 0]
+    mean, log_var = module.prior(th.cat([x, module.prior_action_embedding(one_hot)], dim=1))
+    z = mean if use_mean else mean + (0.5 * log_var).exp() * th.randn_like(mean)
+    return module.generator(z)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("model", help="an InfoNavA2C .zip with the conditional prior")
+    p.add_argument("--env", default="InfoNav/SynthHouse-v0")
+    p.add_argument("--split", default="test")
+    p.add_argument("--targets", default="known")
+    p.add_argument("--episodes", type=int, default=100, help="tasks of the split's list")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", default=None, help="write the result here")
+    args = p.parse_args()
+
+    model = ev.load_model(args.model, "infonav_a2c", "cpu")
+    env_kwargs: dict[str, Any] = {"split": None if args.split == "all" else args.split, "targets": args.targets}
+    resolution = ev.model_resolution(model)
+    if resolution is not None:
+        env_kwargs["resolution"] = resolution
+    env = ev.make_env(args.env, env_kwargs)
+    ev.check_spaces(model, env)
+    tasks = ev.sample_tasks(env, args.episodes, args.seed)
+    result = probe(model, collect(model, env, tasks, args.seed), args.seed)
+    for k, v in result.items():
+        print(f"{k:40s} {v:.3f}" if isinstance(v, float) else f"{k:40s} {v}")
+    if args.json:
+        record = {"model": args.model, "env": args.env, "split": args.split, "targets": args.targets, "seed": args.seed}
+        record.update(n_tasks=len(tasks), result=result)
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(record, indent=1))
+
+
+if __name__ == "__main__":
+    main()

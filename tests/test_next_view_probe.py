@@ -1,0 +1,65 @@
+"""benchmarks/next_view_probe.py: the imagined next state against the views each action leads to."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_infonav import InfoNavA2C
+from sb3_infonav.evaluation import make_env, sample_tasks
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from next_view_probe import STOP, collect, nearest, probe  # noqa: E402
+
+ENV, KW = "InfoNav/TestHouse-v0", {"resolution": 16}
+
+
+@pytest.fixture(scope="module")
+def model_env_data():
+    model = InfoNavA2C(
+        "MultiInputPolicy",
+        make_vec_env(ENV, n_envs=2, seed=0, env_kwargs=KW),
+        n_steps=5,
+        seed=0,
+        device="cpu",
+        policy_kwargs=dict(state_dim=16, latent_dim=8, controller_arch=(16,)),
+    )
+    model.learn(50)
+    env = make_env(ENV, KW)
+    tasks = sample_tasks(env, 4, seed=1)
+    return model, env, tasks, collect(model, env, tasks, seed=3)
+
+
+def test_the_candidate_of_the_oracle_action_is_the_next_view_the_env_labels(model_env_data):
+    model, env, tasks, data = model_env_data
+    first = 0  # the first task's start state, unless the oracle stops there
+    obs, _ = env.reset(seed=3, options={"task": tasks[0]})
+    if env.unwrapped.oracle_action() == STOP:
+        pytest.skip("the first task starts at its goal")
+    np.testing.assert_array_equal(data["obs"]["view_0"][first], obs["view_0"])
+    _, _, _, _, info = env.step(0)
+    np.testing.assert_array_equal(data["candidates"][first, data["oracle"][first]], info["oracle_next_view"])
+    assert data["valid"][first, data["oracle"][first]]
+    assert all(STOP > a >= 0 for a in data["oracle"])  # goal states, whose label is the stop, are left out
+
+
+def test_nearest_skips_blocked_candidates():
+    cand = th.tensor([[[0.0, 0.0], [5.0, 5.0], [1.0, 1.0]]])
+    state = th.tensor([[0.1, 0.0]])
+    assert nearest(state, cand, th.tensor([[True, True, True]])).item() == 0
+    assert nearest(state, cand, th.tensor([[False, True, True]])).item() == 2
+
+
+def test_the_probe_reports_shares_of_the_visited_states(model_env_data):
+    model, _, _, data = model_env_data
+    out = probe(model, data, seed=0)
+    assert out["n_states"] == len(data["oracle"]) > 0
+    shares = [v for k, v in out.items() if "r2" not in k and k != "n_states"]
+    assert all(0.0 <= v <= 1.0 for v in shares)
+    assert 0.0 < out["chance_nearest_is_given"] <= 0.5  # at least two unblocked moves in a house
+    assert out["front_copy_gt_r2"] <= 1.0
