@@ -73,6 +73,55 @@ def r2(pred: th.Tensor, target: th.Tensor) -> float:
     return float(1 - (pred - target).pow(2).sum() / (target - target.mean(0)).pow(2).sum())
 
 
+def encode(policy: Any, data: dict[str, Any]) -> dict[str, th.Tensor]:
+    """The features of the collected observations, the states of the candidate next views (N, STOP, D), their mask,
+    the shortest-action sets as (N, STOP) booleans and a^gt."""
+    n = len(data["oracle"])
+    in_set = th.zeros(n, STOP, dtype=th.bool)
+    for i, bits in enumerate(data["shortest"]):  # bit a: a starts a shortest path
+        in_set[i] = th.tensor([bool(bits >> a & 1) for a in range(STOP)])
+    with th.no_grad():
+        obs_t, _ = policy.obs_to_tensor(data["obs"])
+        features = policy.extract_features(obs_t)
+        images = th.as_tensor(data["candidates"].reshape(-1, *data["candidates"].shape[2:]))
+        if images.shape[1:] != obs_t["view_0"].shape[1:]:
+            images = images.permute(0, 3, 1, 2)  # stored channel-last, observed channel-first
+        cand = policy.features_extractor.encode_images(policy._preprocess_image(images)).reshape(n, STOP, -1)
+    return dict(
+        features=features, cand=cand, valid=th.as_tensor(data["valid"]), in_set=in_set, a_gt=th.as_tensor(data["oracle"])
+    )
+
+
+def prior_next_state(module: ImaginationModule, features: th.Tensor, actions: th.Tensor, use_mean: bool) -> th.Tensor:
+    """s_{t+1} generated from p(z | x_t, a) (its mean, or a sample) for the given actions."""
+    views, _, _ = split_features(features, module.layout)
+    one_hot = th.nn.functional.one_hot(actions, module.n_actions).to(features.dtype)
+    x = views.flatten(1) if module.prior_input == "views" else views[:, 0]
+    mean, log_var = module.prior(th.cat([x, module.prior_action_embedding(one_hot)], dim=1))
+    return module.generator(mean if use_mean else mean + (0.5 * log_var).exp() * th.randn_like(mean))
+
+
+def prior_forecasts(module: ImaginationModule, batch: dict[str, th.Tensor], use_mean: bool = True) -> dict[str, float]:
+    """For every unblocked movement a: is f(x^a_{t+1}) the candidate nearest the prior's s_{t+1} for a? Overall, for
+    turns and for steps; and R^2 of the prior's s_{t+1} for a^gt against f(x^gt_{t+1})."""
+    features, cand, valid, a_gt = batch["features"], batch["cand"], batch["valid"], batch["a_gt"]
+    hits = th.zeros_like(valid)
+    with th.no_grad():
+        for a in range(STOP):
+            m = valid[:, a]
+            s = prior_next_state(module, features[m], th.full((int(m.sum()),), a), use_mean)
+            hits[m, a] = nearest(s, cand[m], valid[m]) == a
+        s_gt = prior_next_state(module, features, a_gt, use_mean)
+    turn = th.zeros(STOP, dtype=th.bool)
+    turn[list(TURNS)] = True
+    return {
+        "forecasts_its_action": float(hits.sum() / valid.sum()),
+        "forecasts_turns": float(hits[:, turn].sum() / valid[:, turn].sum()),
+        "forecasts_steps": float(hits[:, ~turn].sum() / valid[:, ~turn].sum()),
+        "gt_r2": r2(s_gt, cand[th.arange(len(a_gt)), a_gt]),
+    }
+
+
 def probe(model: Any, data: dict[str, Any], seed: int) -> dict[str, Any]:
     policy = model.policy
     module = policy.mlp_extractor
@@ -80,70 +129,34 @@ def probe(model: Any, data: dict[str, Any], seed: int) -> dict[str, Any]:
         raise ValueError("the probe needs an InfoNavPolicy with the conditional prior p(z | x_t, a^gt_t)")
     policy.set_training_mode(False)
     th.manual_seed(seed)
-    n, n_moves = len(data["oracle"]), STOP
-    valid = th.as_tensor(data["valid"])
-    in_set = th.zeros(n, n_moves, dtype=th.bool)
-    for i, bits in enumerate(data["shortest"]):  # bit a: a starts a shortest path
-        in_set[i] = th.tensor([bool(bits >> a & 1) for a in range(n_moves)])
-    a_gt = th.as_tensor(data["oracle"])
-    rows = th.arange(n)
+    batch = encode(policy, data)
+    cand, valid, in_set, a_gt = batch["cand"], batch["valid"], batch["in_set"], batch["a_gt"]
+    rows = th.arange(len(a_gt))
+    target = cand[rows, a_gt]
+    chance = (in_set & valid).sum(1).float() / valid.sum(1).float()
+    out: dict[str, Any] = {"n_states": len(a_gt), "chance_nearest_in_shortest": float(chance.mean())}
     with th.no_grad():
-        obs_t, _ = policy.obs_to_tensor(data["obs"])
-        features = policy.extract_features(obs_t)
-        images = th.as_tensor(data["candidates"].reshape(-1, *data["candidates"].shape[2:]))
-        if images.shape[1:] != obs_t["view_0"].shape[1:]:
-            images = images.permute(0, 3, 1, 2)  # stored channel-last, observed channel-first
-        cand = policy.features_extractor.encode_images(policy._preprocess_image(images)).reshape(n, n_moves, -1)
-        target = cand[rows, a_gt]
-        views, goal, prev = split_features(features, module.layout)
+        views, goal, prev = split_features(batch["features"], module.layout)
         mean, log_var = module.posterior(module.fusion(*module.state_dropout(views, goal)))
         z = mean + (0.5 * log_var).exp() * th.randn_like(mean)
         post = {"mean": module.generator(mean), "sample": module.generator(z)}
         # the controller as the agent acts (z sampled): how often is its argmax a shortest action?
         greedy = policy.action_net(module.controller(module.current_state(views), post["sample"], prev)).argmax(1)
-        chance = (in_set & valid).sum(1).float() / valid.sum(1).float()
-        out: dict[str, Any] = {"n_states": n, "chance_nearest_in_shortest": float(chance.mean())}
-        is_move = greedy < n_moves  # a stop is never among the moves' shortest actions here
-        out["controller_argmax_in_shortest"] = float((in_set[rows, greedy.clamp(max=n_moves - 1)] & is_move).float().mean())
-        for k, s in post.items():
-            nn_a = nearest(s, cand, valid)
-            out[f"posterior_{k}_nearest_in_shortest"] = float(in_set[rows, nn_a].float().mean())
-            out[f"posterior_{k}_nearest_is_gt"] = float((nn_a == a_gt).float().mean())
-            out[f"posterior_{k}_r2"] = r2(s, target)
-        # the prior for every movement action: does it forecast what that action shows?
-        for k in ("mean", "sample"):
-            hits, turn_hits, step_hits, turn_n, step_n = 0.0, 0.0, 0.0, 0.0, 0.0
-            for a in range(n_moves):
-                m = valid[:, a]
-                s = _prior_next_state(module, features[m], a, k == "mean")
-                hit = (nearest(s, cand[m], valid[m]) == a).float().sum().item()
-                hits += hit
-                if a in TURNS:
-                    turn_hits, turn_n = turn_hits + hit, turn_n + m.sum().item()
-                else:
-                    step_hits, step_n = step_hits + hit, step_n + m.sum().item()
-            out[f"prior_{k}_forecasts_its_action"] = hits / float(valid.sum())
-            out[f"prior_{k}_forecasts_turns"] = turn_hits / max(turn_n, 1.0)
-            out[f"prior_{k}_forecasts_steps"] = step_hits / max(step_n, 1.0)
-            s_gt = th.cat([_prior_next_state(module, features[a_gt == a], a, k == "mean") for a in range(n_moves)])
-            order = th.cat([rows[a_gt == a] for a in range(n_moves)])
-            out[f"prior_{k}_gt_r2"] = r2(s_gt, target[order])
-        out["chance_nearest_is_given"] = float((1.0 / valid.sum(1).float()).mean())
-        # the simplest forecast: the next view is the front view (right for no action, close for small steps)
-        front = views[:, 0]
-        out["front_copy_gt_r2"] = r2(front, target)
-        out["front_copy_nearest_is_gt"] = float((nearest(front, cand, valid) == a_gt).float().mean())
+    is_move = greedy < STOP  # a stop is never among the moves' shortest actions here
+    out["controller_argmax_in_shortest"] = float((in_set[rows, greedy.clamp(max=STOP - 1)] & is_move).float().mean())
+    for k, s in post.items():
+        nn_a = nearest(s, cand, valid)
+        out[f"posterior_{k}_nearest_in_shortest"] = float(in_set[rows, nn_a].float().mean())
+        out[f"posterior_{k}_nearest_is_gt"] = float((nn_a == a_gt).float().mean())
+        out[f"posterior_{k}_r2"] = r2(s, target)
+    # the prior for every movement action: does it forecast what that action shows?
+    for k in ("mean", "sample"):
+        out.update({f"prior_{k}_{name}": v for name, v in prior_forecasts(module, batch, k == "mean").items()})
+    out["chance_nearest_is_given"] = float((1.0 / valid.sum(1).float()).mean())
+    # the simplest forecast: the next view is the front view (right for no action, close for small steps)
+    out["front_copy_gt_r2"] = r2(views[:, 0], target)
+    out["front_copy_nearest_is_gt"] = float((nearest(views[:, 0], cand, valid) == a_gt).float().mean())
     return out
-
-
-def _prior_next_state(module: ImaginationModule, features: th.Tensor, action: int, use_mean: bool) -> th.Tensor:
-    a = th.full((len(features),), action, dtype=th.long)
-    views, _, _ = split_features(features, module.layout)
-    one_hot = th.nn.functional.one_hot(a, module.n_actions).to(features.dtype)
-    x = views.flatten(1) if getattr(module, "prior_input", "front") == "views" else views[:, 0]
-    mean, log_var = module.prior(th.cat([x, module.prior_action_embedding(one_hot)], dim=1))
-    z = mean if use_mean else mean + (0.5 * log_var).exp() * th.randn_like(mean)
-    return module.generator(z)
 
 
 def main() -> None:
