@@ -63,3 +63,26 @@ def test_the_probe_reports_shares_of_the_visited_states(model_env_data):
     assert all(0.0 <= v <= 1.0 for v in shares)
     assert 0.0 < out["chance_nearest_is_given"] <= 0.5  # at least two unblocked moves in a house
     assert out["front_copy_gt_r2"] <= 1.0
+
+
+def test_a_prior_fitted_on_every_movement_forecasts_the_views_it_was_fitted_on():
+    from forecast_fit import fit
+    from next_view_probe import encode, prior_forecasts
+
+    # an untrained model: its f keeps the views apart (the fixture's, trained briefly, has shrunk its states)
+    model = InfoNavA2C(
+        "MultiInputPolicy",
+        make_vec_env(ENV, n_envs=2, seed=0, env_kwargs=KW),
+        n_steps=5,
+        seed=0,
+        device="cpu",
+        policy_kwargs=dict(state_dim=16, latent_dim=8, controller_arch=(16,)),
+    )
+    env = make_env(ENV, KW)
+    batch = encode(model.policy, collect(model, env, sample_tasks(env, 4, seed=1), seed=3))
+    chance = float((1.0 / batch["valid"].sum(1).float()).mean())
+    for prior_input in ("front", "views"):
+        module, curve = fit(model, batch, prior_input, "all", steps=1000, batch_size=64, lr=3e-3, seed=0)
+        assert curve[-1][1] < 0.5 * curve[0][1]
+        assert prior_forecasts(module, batch)["forecasts_its_action"] > 2 * chance
+    assert module.prior.trunk[0].in_features == 5 * model.policy.features_extractor.state_dim
