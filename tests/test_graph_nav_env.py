@@ -8,7 +8,7 @@ import sb3_infonav  # noqa: F401  (registers the env ids)
 from sb3_infonav.envs import GraphNavEnv, make_test_env
 from sb3_infonav.envs.graph_nav_env import COLLIDED, NO_ACTION
 from sb3_infonav.scenes import make_test_scene
-from sb3_infonav.scenes.scene_graph import FORWARD, ROTATE_CW, STOP
+from sb3_infonav.scenes.scene_graph import FORWARD, ROTATE_CCW, ROTATE_CW, STOP
 from sb3_infonav.scenes.tasks import NavTask, load_tasks, save_tasks
 
 GOALS = {"kitchen": {"known": ["Fridge", "Television"], "novel": []}}
@@ -184,6 +184,35 @@ def test_prev_collision_codes_a_blocked_move_in_prev_action(scene):
     sb3_check_env(env, warn=True)
     with pytest.raises(ValueError, match="prev_collision must be True or False, got 'yes'"):
         GraphNavEnv([scene], goal_classes=GOALS, prev_collision="yes")
+
+
+def test_forecast_labels_show_the_view_a_random_unblocked_move_leads_to(scene):
+    env = GraphNavEnv([scene], goal_classes=GOALS, forecast_labels=True)
+    plain = GraphNavEnv([scene], goal_classes=GOALS)
+    rt = env._runtimes["testhouse"]
+    obs, info = env.reset(seed=3)
+    plain_obs, plain_info = plain.reset(seed=3)
+    assert info["task"] == plain_info["task"]  # the forecast draws leave the task stream as it is
+    seen = set()
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        s = env._state
+        action = int(rng.integers(STOP))
+        obs, _, term, trunc, info = env.step(action)
+        plain_obs, *_, plain_info = plain.step(action)
+        a = info["forecast_action"]
+        assert 0 <= a < STOP and rt.transitions[s][a] >= 0  # a movement, never a blocked one
+        np.testing.assert_array_equal(info["forecast_next_view"], rt.images[rt.transitions[s][a]])
+        np.testing.assert_array_equal(info["oracle_next_view"], plain_info["oracle_next_view"])
+        assert "forecast_action" not in plain_info
+        seen.add(a)
+        if term or trunc:
+            env.reset()
+            plain.reset()
+    assert {ROTATE_CCW, ROTATE_CW} <= seen and len(seen) >= 5  # turns too, which the oracle's label hardly ever is
+    sb3_check_env(env, warn=True)
+    with pytest.raises(ValueError, match="forecast_labels must be True or False, got 1"):
+        GraphNavEnv([scene], goal_classes=GOALS, forecast_labels=1)
 
 
 def test_stop_outside_the_goal_set_fails(env):

@@ -108,6 +108,11 @@ class GraphNavEnv(gym.Env):
     :param prev_collision: prev_action also tells whether the previous move hit an obstacle (``COLLIDED + a``, so
         ``Discrete(15)`` instead of ``Discrete(8)``), as a bump sensor or AI2-THOR's ``lastActionSuccess`` would:
         a reactive agent cannot otherwise tell a blocked move from a free one whose view looks alike
+    :param forecast_labels: every step info also holds ``forecast_action``, a movement drawn uniformly among those
+        not blocked in the state the action was taken in (-1 where all are), and ``forecast_next_view``, the front
+        view of the state it leads to: a label of the dynamics for every action, where ``oracle_next_view`` shows only
+        the oracle's (the lowest id among the shortest actions, which is hardly ever a turn). Drawn from a generator
+        of its own, so that the tasks and everything else stay those of the same seed without it
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -132,6 +137,7 @@ class GraphNavEnv(gym.Env):
         render_mode: str | None = None,
         prev_collision: bool = False,
         label_distance: float | None = None,
+        forecast_labels: bool = False,
     ) -> None:
         super().__init__()
         if targets not in ("known", "novel", "all"):
@@ -154,6 +160,10 @@ class GraphNavEnv(gym.Env):
         if not isinstance(prev_collision, (bool, np.bool_)):
             raise ValueError(f"prev_collision must be True or False, got {prev_collision!r}")
         self.prev_collision = bool(prev_collision)
+        if not isinstance(forecast_labels, (bool, np.bool_)):
+            raise ValueError(f"forecast_labels must be True or False, got {forecast_labels!r}")
+        self.forecast_labels = bool(forecast_labels)
+        self._forecast_rng = np.random.default_rng()
         self._runtimes = {s.name: _SceneRuntime(s, modality, resolution) for s in chosen}
         self.label_distance = self._check_label_distance(label_distance, success_distance, chosen)
         self.scene_names = list(self._runtimes)
@@ -290,15 +300,15 @@ class GraphNavEnv(gym.Env):
     def scene_graph(self, name: str) -> SceneGraph:
         return self._runtimes[name].scene
 
-    def _obs(self, extra_view: int | None = None) -> dict[str, Any]:
-        """The observation of the current state; with ``extra_view``, that state's image is stored under ``"_extra"``.
+    def _obs(self, extra_views: Sequence[int] = ()) -> dict[str, Any]:
+        """The observation of the current state; the images of the states ``extra_views`` are stored under
+        ``"_extra"``.
 
         All images come from one gather, so the returned arrays are new on every call (Gymnasium
         requires it; a view into the shared read-only cache would alias across calls).
         """
         v = self._rt.views[self._state]  # type: ignore[union-attr]
-        idx = [v[0], v[1], v[2], v[3], self._target_view] if extra_view is None else [*v, self._target_view, extra_view]
-        frames = self._images[idx]
+        frames = self._images[[v[0], v[1], v[2], v[3], self._target_view, *extra_views]]
         obs = {
             "view_0": frames[0],
             "view_1": frames[1],
@@ -307,8 +317,8 @@ class GraphNavEnv(gym.Env):
             "target": frames[4] if self._target is None else self._target.copy(),
             "prev_action": self._prev_action,
         }
-        if extra_view is not None:
-            obs["_extra"] = frames[5]
+        if extra_views:
+            obs["_extra"] = frames[5:]
         return obs
 
     def _sample_task(self, scene: str | None = None, goal_class: str | None = None) -> NavTask:
@@ -346,6 +356,8 @@ class GraphNavEnv(gym.Env):
             to sample within a scene or class; ``{"task_index": i}`` to jump in the task list
         """
         super().reset(seed=seed)
+        if seed is not None:
+            self._forecast_rng = np.random.default_rng([int(seed), 1])
         options = options or {}
         if "task" in options:
             t = options["task"]
@@ -412,6 +424,11 @@ class GraphNavEnv(gym.Env):
         label = self._oracle[s]
         # oracle labels belong to s_t, the state the action is taken in
         next_gt = rt.transitions[s][label] if 0 <= label < STOP else s
+        extra = [next_gt]
+        if self.forecast_labels:
+            moves = [a for a, n in enumerate(rt.transitions[s][:STOP]) if n >= 0]
+            forecast = moves[int(self._forecast_rng.integers(len(moves)))] if moves else -1
+            extra.append(rt.transitions[s][forecast] if forecast >= 0 else s)
         collided = success = terminated = False
         if a == STOP:
             terminated = True
@@ -439,16 +456,19 @@ class GraphNavEnv(gym.Env):
         self._t += 1
         self._prev_action = COLLIDED + a if collided and self.prev_collision else a
         truncated = not terminated and self._t >= self.max_steps
-        obs = self._obs(extra_view=next_gt)
+        obs = self._obs(extra)
+        extra_frames = obs.pop("_extra")
         info: dict[str, Any] = {
             "oracle_action": label,
             "oracle_shortest_actions": self._shortest_actions[s],
             "goal_in_views": self._goal_visible[s],
             "goal_set_in_views": self._goal_set_views[s],
-            "oracle_next_view": obs.pop("_extra"),
+            "oracle_next_view": extra_frames[0],
             "geodesic_distance": geo,
             "collided": collided,
         }
+        if self.forecast_labels:
+            info["forecast_action"], info["forecast_next_view"] = forecast, extra_frames[1]
         if terminated or truncated:
             info["is_success"] = success
             info["path_length"] = self._t
