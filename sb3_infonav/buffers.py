@@ -28,6 +28,8 @@ class InfoNavRolloutBufferSamples(NamedTuple):
     goal_in_views: th.Tensor  # bitmask of the views showing the goal object, long, -1 where the env does not say
     goal_set_in_views: th.Tensor  # bitmask of the views facing which a stop succeeds, long, -1 where the env does not say
     features: th.Tensor | None = None  # the extractor's features of the observations, where the buffer keeps them
+    forecast_actions: th.Tensor | None = None  # a random unblocked movement a^f_t, long, -1 where the env gives none
+    forecast_next_views: th.Tensor | None = None  # the view a^f_t leads to, uint8, laid out like view_0
 
 
 class InfoNavRolloutBuffer(DictRolloutBuffer):
@@ -80,6 +82,9 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
         self.goal_in_views = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
         self.goal_set_in_views = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
         self.oracle_next_views = np.zeros((self.buffer_size, self.n_envs, *self.view_shape), dtype=np.uint8)
+        # the forecast labels (GraphNavEnv(forecast_labels=True)), allocated at the first step that has them
+        self.forecast_actions: np.ndarray | None = None
+        self.forecast_next_views: np.ndarray | None = None
         dim = self.features_dim
         self.features = None if dim is None else np.zeros((self.buffer_size, self.n_envs, dim), dtype=np.float32)
 
@@ -124,9 +129,16 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
                 view = info.get("oracle_next_view")
                 if view is not None:
                     np.copyto(self.oracle_next_views[self.pos, i], self._as_observation_layout(np.asarray(view)))
+                if "forecast_action" in info:
+                    if self.forecast_actions is None:
+                        self.forecast_actions = np.full((self.buffer_size, self.n_envs), -1, dtype=np.int64)
+                        self.forecast_next_views = np.zeros_like(self.oracle_next_views)
+                    self.forecast_actions[self.pos, i] = int(info["forecast_action"])
+                    forecast_view = self._as_observation_layout(np.asarray(info["forecast_next_view"]), "forecast_next_view")
+                    np.copyto(self.forecast_next_views[self.pos, i], forecast_view)  # type: ignore[index]
         super().add(*args, **kwargs)
 
-    def _as_observation_layout(self, view: np.ndarray) -> np.ndarray:
+    def _as_observation_layout(self, view: np.ndarray, key: str = "oracle_next_view") -> np.ndarray:
         # infos are channel-last (the env contract); a view of the exact stored shape is taken as it is,
         # which only matters for images with H == W == C
         if view.shape == self._channel_last_shape:
@@ -134,7 +146,7 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
         if view.shape == self.view_shape:
             return view
         raise ValueError(
-            f"info['oracle_next_view'] has shape {view.shape}; expected {self._channel_last_shape} (channel-last, "
+            f"info[{key!r}] has shape {view.shape}; expected {self._channel_last_shape} (channel-last, "
             f"like the env's view_0) or {self.view_shape} (like the stored observations)"
         )
 
@@ -147,6 +159,9 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             self.oracle_next_views = self.swap_and_flatten(self.oracle_next_views)
             if self.features is not None:
                 self.features = self.swap_and_flatten(self.features)
+            if self.forecast_actions is not None:
+                self.forecast_actions = self.swap_and_flatten(self.forecast_actions)
+                self.forecast_next_views = self.swap_and_flatten(self.forecast_next_views)  # type: ignore[arg-type]
         yield from super().get(batch_size)  # type: ignore[misc]
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> InfoNavRolloutBufferSamples:  # type: ignore[override]
@@ -158,6 +173,12 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             goal_in_views=self.to_torch(self.goal_in_views[batch_inds].flatten()),
             goal_set_in_views=self.to_torch(self.goal_set_in_views[batch_inds].flatten()),
             features=None if self.features is None else self.to_torch(self.features[batch_inds]),
+            forecast_actions=None
+            if self.forecast_actions is None
+            else self.to_torch(self.forecast_actions[batch_inds].flatten()),
+            forecast_next_views=None
+            if self.forecast_next_views is None
+            else self.to_torch(self.forecast_next_views[batch_inds]),
         )
 
     @property
@@ -182,10 +203,14 @@ class LabelledReplaySamples(NamedTuple):
     oracle_shortest_actions: th.Tensor
     goal_in_views: th.Tensor
     goal_set_in_views: th.Tensor
+    forecast_actions: th.Tensor | None = None  # a^f_t; None when the replay keeps no forecast labels
+    forecast_states: th.Tensor | None = None  # f(x^f_{t+1})
 
 
 #: the oracle labels a replayed transition keeps beside its features
 _LABEL_KEYS = ("oracle_actions", "oracle_shortest_actions", "goal_in_views", "goal_set_in_views")
+#: the forecast labels, where the replay keeps them
+_FORECAST_KEYS = ("forecast_actions", "forecast_states")
 
 
 class LabelledReplay:
@@ -198,9 +223,17 @@ class LabelledReplay:
     :param feature_dim: size of the extractor's features
     :param state_dim: size of f(x^gt_{t+1}); None keeps no reconstruction targets
     :param device: where the arrays live (the policy's device)
+    :param forecast_dim: size of f(x^f_{t+1}), to keep the forecast labels a^f_t and f(x^f_{t+1}); None keeps none
     """
 
-    def __init__(self, size: int, feature_dim: int, state_dim: int | None, device: th.device | str = "cpu") -> None:
+    def __init__(
+        self,
+        size: int,
+        feature_dim: int,
+        state_dim: int | None,
+        device: th.device | str = "cpu",
+        forecast_dim: int | None = None,
+    ) -> None:
         if size < 1:
             raise ValueError(f"a replay keeps at least one transition, got size={size}")
         self.size, self.pos, self.full = int(size), 0, False
@@ -210,12 +243,22 @@ class LabelledReplay:
         self.oracle_shortest_actions = th.zeros((size,), dtype=th.long, device=device)
         self.goal_in_views = th.full((size,), -1, dtype=th.long, device=device)
         self.goal_set_in_views = th.full((size,), -1, dtype=th.long, device=device)
+        forecast = forecast_dim is not None
+        self.forecast_actions = th.full((size,), -1, dtype=th.long, device=device) if forecast else None
+        self.forecast_states = th.zeros((size, forecast_dim), device=device) if forecast else None  # type: ignore[arg-type]
 
     def __len__(self) -> int:
         return self.size if self.full else self.pos
 
-    def add(self, features: th.Tensor, target_states: th.Tensor | None, labels: InfoNavRolloutBufferSamples) -> None:
-        """Store a batch of transitions (a rollout): its features, f(x^gt_{t+1}) and the labels of ``labels``."""
+    def add(
+        self,
+        features: th.Tensor,
+        target_states: th.Tensor | None,
+        labels: InfoNavRolloutBufferSamples,
+        forecast_states: th.Tensor | None = None,
+    ) -> None:
+        """Store a batch of transitions (a rollout): its features, f(x^gt_{t+1}), the labels of ``labels`` and, where the
+        replay keeps them, a^f_t of ``labels`` and f(x^f_{t+1})."""
         n = len(features)
         if n > self.size:
             raise ValueError(f"a batch of {n} transitions does not fit a replay of {self.size}")
@@ -227,13 +270,20 @@ class LabelledReplay:
         self.oracle_shortest_actions[rows] = labels.oracle_shortest_actions.long()
         self.goal_in_views[rows] = labels.goal_in_views.long()
         self.goal_set_in_views[rows] = labels.goal_set_in_views.long()
+        if self.forecast_actions is not None:
+            if labels.forecast_actions is None or forecast_states is None:
+                raise ValueError(
+                    "this replay keeps the forecast labels: the rollout has none (GraphNavEnv(forecast_labels=True))"
+                )
+            self.forecast_actions[rows] = labels.forecast_actions.long()
+            self.forecast_states[rows] = forecast_states.detach()  # type: ignore[index]
         self.full = self.full or self.pos + n >= self.size
         self.pos = (self.pos + n) % self.size
 
     def state_dict(self) -> dict[str, Any]:
         """The stored transitions and the write position (what :meth:`load_state_dict` restores)."""
         n = len(self)
-        arrays = {k: getattr(self, k) for k in ("features", "target_states", *_LABEL_KEYS)}
+        arrays = {k: getattr(self, k) for k in ("features", "target_states", *_LABEL_KEYS, *_FORECAST_KEYS)}
         # copies of the filled rows: saving a slice would write its whole storage
         rows = {k: None if v is None else v[:n].detach().cpu().clone() for k, v in arrays.items()}
         return {"size": self.size, "pos": self.pos, "full": self.full, **rows}
@@ -256,9 +306,10 @@ class LabelledReplay:
         self.features[:n] = features.to(self.features.device)
         if self.target_states is not None:
             self.target_states[:n] = targets.to(self.target_states.device)
-        for key in _LABEL_KEYS:
-            if key in state:  # a replay saved before a label existed keeps -1 (unknown) for it
-                getattr(self, key)[:n] = state[key].to(self.features.device)
+        for key in (*_LABEL_KEYS, *_FORECAST_KEYS):
+            stored, saved = getattr(self, key), state.get(key)
+            if stored is not None and saved is not None:  # a label saved by none keeps -1 (unknown)
+                stored[:n] = saved.to(self.features.device)
         self.pos, self.full = int(state["pos"]), bool(state["full"])
 
     def sample(self, batch_size: int) -> LabelledReplaySamples:
@@ -271,4 +322,6 @@ class LabelledReplay:
             self.oracle_shortest_actions[rows],
             self.goal_in_views[rows],
             self.goal_set_in_views[rows],
+            None if self.forecast_actions is None else self.forecast_actions[rows],
+            None if self.forecast_states is None else self.forecast_states[rows],
         )

@@ -6,6 +6,8 @@ The loss of one update, each term computed once on the rollout batch:
   + beta  * ||s_{t+1} - f(x^gt_{t+1})||^2                reconstruction (second term)
   + gamma * KL(q(z | x_t, g) || p(z | f(x_t), a^gt_t))   (third term, closed form)
   + prior_ce_coef * CE(pi(x_t, s^p_{t+1}), a^gt_t)       the controller on the prior's s_{t+1} (0 in the paper)
+  + forecast_coef * ||G(z^f) - f(x^f_{t+1})||^2          the prior as a forward model, z^f ~ p(z | x_t, a^f_t) for
+                                                         a random unblocked movement a^f_t (0 in the paper)
   + omega * (R_t - v(x_t, g))^2                          value (vf_coef)
   + pg_coef * A2C policy gradient + ent_coef * entropy   (0 in the paper; 1 and 0.01 give TD-A3C)
 
@@ -85,6 +87,8 @@ class LossTerms:
         oracle's goal set (0 without the policy's goal-set head)
     :param prior_ce_loss: cross-entropy to a^gt_t of the controller acting on the prior's s_{t+1} (0 unless asked
         for by ``prior_ce_coef``)
+    :param forecast_loss: squared distance of the s_{t+1} generated from p(z | x_t, a^f_t) to f(x^f_{t+1}), for the
+        random movement a^f_t of ``info["forecast_action"]`` (0 unless asked for by ``forecast_coef``)
     :param oracle_accuracy: share of labelled states where the most likely action is a shortest one (one of
         ``oracle_shortest_actions``; a^gt_t itself for an env that gives only it)
     """
@@ -99,6 +103,7 @@ class LossTerms:
     visibility_loss: th.Tensor
     goal_set_loss: th.Tensor
     prior_ce_loss: th.Tensor
+    forecast_loss: th.Tensor
 
 
 class InfoNavA2C(A2C):
@@ -133,6 +138,11 @@ class InfoNavA2C(A2C):
         from the prior p(z | f(x_t), a^gt_t), held fixed. Not in the paper: there the controller only ever reads the
         posterior's s_{t+1}, which can carry the target instead of the next view; this term asks it to tell the
         action from the view that action leads to. Needs the conditional prior
+    :param forecast_coef: weight of the prior's forecast: the s_{t+1} generated from p(z | x_t, a^f_t) against the
+        state of the view a^f_t leads to, for a movement a^f_t drawn among the unblocked ones (``info["forecast_action"]``,
+        ``info["forecast_next_view"]``: ``env_kwargs=dict(forecast_labels=True)``). Not in the paper: there the prior
+        learns the dynamics of a^gt_t only, the lowest id among the shortest actions, which is hardly ever a turn, so it
+        cannot tell what each action shows. Needs the conditional prior
     :param ce_target: ``"shortest_actions"`` maximizes the probability of the set of shortest first actions,
         log sum_{a in A*} pi(a | x_t, g) (most states have two or more, and no image tells which has the lowest id);
         ``"oracle_action"`` is the cross-entropy to the single label a^gt_t (ties broken to the lowest id)
@@ -198,6 +208,7 @@ class InfoNavA2C(A2C):
         visibility_coef: float = 0.0,
         goal_set_coef: float = 0.0,
         prior_ce_coef: float = 0.0,
+        forecast_coef: float = 0.0,
         ce_target: str = "shortest_actions",
         loss_reduction: str = "mean",
         grad_share_interval: int = 100,
@@ -223,6 +234,7 @@ class InfoNavA2C(A2C):
             raise ValueError(f"loss_reduction must be 'mean' or 'sum', got {loss_reduction!r}")
         self.ce_target, self.loss_reduction, self.grad_share_interval = ce_target, loss_reduction, int(grad_share_interval)
         self.visibility_coef, self.goal_set_coef, self.prior_ce_coef = visibility_coef, goal_set_coef, prior_ce_coef
+        self.forecast_coef = forecast_coef
         self.detach_recon_target = detach_recon_target
         if replay_steps < 0 or replay_size < 0 or replay_batch_size < 1:
             raise ValueError(
@@ -379,7 +391,13 @@ class InfoNavA2C(A2C):
     def needs_oracle_labels(self) -> bool:
         """Whether a term of the loss reads a^gt_t or x^gt_{t+1}."""
         return bool(
-            self.ce_coef or self.recon_coef or self.kl_coef or self.visibility_coef or self.goal_set_coef or self.prior_ce_coef
+            self.ce_coef
+            or self.recon_coef
+            or self.kl_coef
+            or self.visibility_coef
+            or self.goal_set_coef
+            or self.prior_ce_coef
+            or self.forecast_coef
         )
 
     def _setup_model(self) -> None:
@@ -405,10 +423,16 @@ class InfoNavA2C(A2C):
                 f"goal_set_coef={self.goal_set_coef} trains the policy's goal-set head, which it has not: "
                 "pass policy_kwargs=dict(goal_set_head=True)"
             )
-        if self.prior_ce_coef and getattr(getattr(self.policy, "mlp_extractor", None), "prior", None) is None:
+        has_prior = getattr(getattr(self.policy, "mlp_extractor", None), "prior", None) is not None
+        if self.prior_ce_coef and not has_prior:
             raise ValueError(
                 f"prior_ce_coef={self.prior_ce_coef} trains the controller on the conditional prior's s_{{t+1}}, which "
                 f"{type(self.policy).__name__} has not: use InfoNavPolicy with prior='conditional', or set prior_ce_coef=0"
+            )
+        if self.forecast_coef and not has_prior:
+            raise ValueError(
+                f"forecast_coef={self.forecast_coef} trains the conditional prior p(z | x_t, a) as a forward model, which "
+                f"{type(self.policy).__name__} has not: use InfoNavPolicy with prior='conditional', or set forecast_coef=0"
             )
         if self.replay_steps:
             extractor = self.policy.features_extractor
@@ -418,7 +442,8 @@ class InfoNavA2C(A2C):
                     "freeze f with policy_kwargs=dict(freeze_encoder=True) (after pretrain_encoder), or set replay_steps=0"
                 )
             state_dim = extractor.state_dim if self.recon_coef else None
-            self.replay = LabelledReplay(self.replay_size, extractor.features_dim, state_dim, self.device)
+            forecast_dim = extractor.state_dim if self.forecast_coef else None
+            self.replay = LabelledReplay(self.replay_size, extractor.features_dim, state_dim, self.device, forecast_dim)
         if self.ema_decay is not None:
             self._setup_ema()
 
@@ -461,7 +486,7 @@ class InfoNavA2C(A2C):
 
                 new_obs, rewards, dones, infos = env.step(actions)
                 if self.needs_oracle_labels:
-                    self._check_oracle_labels(env, infos)
+                    self._check_oracle_labels(env, infos, forecast=bool(self.forecast_coef))
 
                 self.num_timesteps += env.num_envs
 
@@ -512,8 +537,14 @@ class InfoNavA2C(A2C):
         return True
 
     @staticmethod
-    def _check_oracle_labels(env: VecEnv, infos: list[dict[str, Any]]) -> None:
+    def _check_oracle_labels(env: VecEnv, infos: list[dict[str, Any]], forecast: bool = False) -> None:
         for i, info in enumerate(infos):
+            if forecast and "forecast_action" not in info:
+                raise KeyError(
+                    f"forecast_coef > 0 trains the prior on info['forecast_action'] and info['forecast_next_view'], which "
+                    f"the step info of env {i} lacks (its keys: {sorted(info)}): make the env with "
+                    f"env_kwargs=dict(forecast_labels=True), or set forecast_coef=0. {_describe_env(env)}"
+                )
             missing = [k for k in ORACLE_KEYS if k not in info]
             if missing:
                 raise KeyError(
@@ -543,7 +574,7 @@ class InfoNavA2C(A2C):
             )
         out = out.float() if self.autocast else out
         values = out.values.flatten()
-        supervised = self.supervised_terms(out, batch)
+        supervised = self.supervised_terms(out, batch, self._forecast_states(batch.forecast_next_views))
 
         # L_v with the n-step returns of the rollout (gae_lambda = 1)
         value_loss = F.mse_loss(batch.returns, values)
@@ -555,12 +586,18 @@ class InfoNavA2C(A2C):
         return LossTerms(value_loss=value_loss, policy_loss=policy_loss, entropy_loss=entropy_loss, **supervised)
 
     def supervised_terms(
-        self, out: LabelledEvaluation, labels: InfoNavRolloutBufferSamples | LabelledReplaySamples
+        self,
+        out: LabelledEvaluation,
+        labels: InfoNavRolloutBufferSamples | LabelledReplaySamples,
+        forecast_states: th.Tensor | None = None,
     ) -> dict[str, th.Tensor]:
-        """The terms that read the oracle labels (E_1, E_2, E_3, goal visibility, goal set) and the oracle accuracy.
+        """The terms that read the oracle labels (E_1, E_2, E_3, goal visibility, goal set, the prior's forecast) and the
+        oracle accuracy.
 
         :param out: the policy's pass over the labelled states
         :param labels: their ``oracle_actions``, ``oracle_shortest_actions``, ``goal_in_views`` and ``goal_set_in_views``
+            (and ``forecast_actions``)
+        :param forecast_states: f(x^f_{t+1}) of the views ``labels.forecast_actions`` lead to, with ``forecast_coef``
         """
         a_gt = labels.oracle_actions.long()
         labelled = (a_gt >= 0).float()  # -1: the goal is unreachable from that state
@@ -602,6 +639,13 @@ class InfoNavA2C(A2C):
             if imagination.posterior is not None and imagination.prior is not None:
                 # E_3: KL(q(z | x_t, g) || p(z | f(x_t), a^gt_t)), closed form in the log-variances
                 kl_loss = _masked_mean(reduce(gaussian_kl(*imagination.posterior, *imagination.prior)), labelled)
+        forecast_loss = zero
+        a_f = getattr(labels, "forecast_actions", None)
+        if self.forecast_coef and forecast_states is not None and a_f is not None and out.features is not None:
+            # ||G(z^f) - f(x^f_{t+1})||^2, z^f ~ p(z | x_t, a^f_t): what a random unblocked movement shows, turns included
+            a_f = a_f.long()
+            forecast = self.policy.mlp_extractor.forecast(out.features, a_f.clamp(min=0))  # type: ignore[operator]
+            forecast_loss = _masked_mean(reduce((forecast - forecast_states).pow(2)), (a_f >= 0).float())
 
         # auxiliary: is the goal visible in view k (bit k of goal_in_views), would a stop facing view k succeed (bit k
         # of goal_set_in_views); -1 where the env gives no label
@@ -612,6 +656,7 @@ class InfoNavA2C(A2C):
             recon_loss=recon_loss,
             kl_loss=kl_loss,
             prior_ce_loss=prior_ce_loss,
+            forecast_loss=forecast_loss,
             visibility_loss=visibility_loss,
             goal_set_loss=goal_set_loss,
             oracle_accuracy=oracle_accuracy,
@@ -631,6 +676,7 @@ class InfoNavA2C(A2C):
             "visibility_loss": self.visibility_coef,
             "goal_set_loss": self.goal_set_coef,
             "prior_ce_loss": self.prior_ce_coef,
+            "forecast_loss": self.forecast_coef,
         }
         return {name: w * terms[name] for name, w in weights.items() if w and name in terms}
 
@@ -651,9 +697,16 @@ class InfoNavA2C(A2C):
             out = self.policy.evaluate_features(
                 sample.features, a_gt.clamp(min=0), a_gt, sample.target_states, act_on_prior=bool(self.prior_ce_coef)
             )
-        terms = self.supervised_terms(out.float() if self.autocast else out, sample)
+        terms = self.supervised_terms(out.float() if self.autocast else out, sample, sample.forecast_states)
         self._optimize(self.weighted_terms(terms))
         return terms
+
+    def _forecast_states(self, views: th.Tensor | None) -> th.Tensor | None:
+        """f(x^f_{t+1}) of the stored forecast views (a fixed target, as f(x^gt_{t+1})), with ``forecast_coef``."""
+        if not self.forecast_coef or views is None:
+            return None
+        with th.no_grad():
+            return self.policy.features_extractor.encode_images(self.policy._preprocess_image(views))  # type: ignore[operator]
 
     def _autocast(self, enabled: bool = True) -> th.autocast | contextlib.nullcontext[None]:
         """The context of a training pass of the policy: bfloat16 autocast, or nothing (see ``autocast``); the loss
@@ -732,7 +785,7 @@ class InfoNavA2C(A2C):
             features, target_states = self.policy.encode_labelled(
                 batch.observations, batch.oracle_next_views if self.recon_coef else None, batch.features
             )
-        self.replay.add(features, target_states, batch)
+        self.replay.add(features, target_states, batch, self._forecast_states(batch.forecast_next_views))
         if len(self.replay) < self.replay_batch_size:
             return
         for _ in range(self.replay_steps):

@@ -51,6 +51,7 @@ class LabelledEvaluation:
     :param goal_logits: (N, n_views) logits that the goal is visible in each view
     :param goal_set_logits: (N, n_views) logits that a stop facing each view would succeed; None without the head
     :param prior_logits: action logits of the controller acting on the prior's s_{t+1}, when asked for
+    :param features: the features the pass read (for a term that reads them again, the prior's forecast)
     """
 
     values: th.Tensor
@@ -62,6 +63,7 @@ class LabelledEvaluation:
     goal_logits: th.Tensor | None = None
     goal_set_logits: th.Tensor | None = None
     prior_logits: th.Tensor | None = None
+    features: th.Tensor | None = None
 
     def float(self) -> LabelledEvaluation:
         """The same outputs in float32 (a pass under bfloat16 autocast gives bfloat16 ones), so that the loss terms
@@ -537,6 +539,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             imagination.goal_logits,
             imagination.goal_set_logits,
             prior_logits,
+            features,
         )
 
 

@@ -640,7 +640,6 @@ class ImaginationModule(nn.Module):
         """
         views, goal, prev = split_features(features, self.layout)
         views, goal = self.state_dropout(views, goal)
-        front = views[:, 0]
         current = self.current_state(views)
         fused = self.fusion(views, goal)
         goal_logits = goal_set_logits = None
@@ -659,9 +658,7 @@ class ImaginationModule(nn.Module):
             prior = (th.zeros_like(mean), th.zeros_like(log_var))
             next_state = self.generator(z)
         else:
-            one_hot = nn.functional.one_hot(oracle_actions.clamp(min=0), self.n_actions).to(front.dtype)
-            x_prior = views.flatten(1) if self.prior_input == "views" else front
-            prior = self.prior(th.cat([x_prior, self.prior_action_embedding(one_hot)], dim=1))
+            prior = self.prior_of(views, oracle_actions.clamp(min=0))
             z_prior = prior[0] + (0.5 * prior[1]).exp() * th.randn_like(prior[0])
             # one generator pass for the posterior and the prior sample
             next_state, prior_next_state = self.generator(th.cat([z, z_prior])).split(z.shape[0])
@@ -677,6 +674,23 @@ class ImaginationModule(nn.Module):
         return Imagination(
             latent, next_state, (mean, log_var), prior, prior_next_state, goal_logits, goal_set_logits, prior_latent
         )
+
+    def prior_of(self, views: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """(mean, log-variance) of p(z | x_t, a) from the view states (N, n_views, state_dim) and the actions a."""
+        assert self.prior is not None
+        one_hot = nn.functional.one_hot(actions, self.n_actions).to(views.dtype)
+        x = views.flatten(1) if self.prior_input == "views" else views[:, 0]
+        return self.prior(th.cat([x, self.prior_action_embedding(one_hot)], dim=1))
+
+    def forecast(self, features: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """s_{t+1} generated from a sample of p(z | x_t, a) for the given actions (``InfoNavA2C(forecast_coef=)``):
+        the prior as a forward model of any action, not only of a^gt_t."""
+        if self.prior is None:
+            raise ValueError("forecast() needs the conditional prior p(z | x_t, a); this module has none")
+        views, goal, _ = split_features(features, self.layout)
+        views, _ = self.state_dropout(views, goal)
+        mean, log_var = self.prior_of(views, actions)
+        return self.generator(mean + (0.5 * log_var).exp() * th.randn_like(mean))
 
     def current_state(self, views: th.Tensor) -> th.Tensor:
         """What the controller reads of x_t, from the view states (N, n_views, state_dim)."""

@@ -386,3 +386,43 @@ def test_a_prior_reading_all_four_views_trains_saves_and_loads(tmp_path):
     loaded = InfoNavA2C.load(tmp_path / "model.zip", env=env, device="cpu")
     assert loaded.policy.prior_input == "views"
     assert th.equal(loaded.policy.mlp_extractor.prior.trunk[0].weight, model.policy.mlp_extractor.prior.trunk[0].weight)
+
+
+def test_the_forecast_trains_the_prior_and_generator_on_what_a_random_movement_shows():
+    kw = dict(resolution=16)
+    with pytest.raises(ValueError, match=r"forecast_coef=1.0 .*TDA3CPolicy"):
+        InfoNavA2C("TDA3CPolicy", make_vec_env("InfoNav/TestHouse-v0", n_envs=2, seed=0, env_kwargs=kw), forecast_coef=1.0)
+    plain_env = make_vec_env("InfoNav/TestHouse-v0", n_envs=2, seed=0, env_kwargs=kw)
+    with pytest.raises(KeyError, match=r"forecast_labels=True"):
+        make_model(plain_env, n_steps=5, forecast_coef=1.0).learn(10)
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=4, seed=0, env_kwargs=dict(kw, forecast_labels=True))
+    model = make_model(env, n_steps=50, forecast_coef=1.0, use_rms_prop=False, learning_rate=1e-3)
+    batch = next(collect(model).get(batch_size=None))
+    assert batch.forecast_actions.min() >= 0 and {4, 5} <= set(batch.forecast_actions.tolist())  # turns too
+    assert batch.forecast_next_views.shape == batch.oracle_next_views.shape
+    model.policy.set_training_mode(False)
+    th.manual_seed(0)
+    terms = model.loss_terms(batch)
+    assert terms.forecast_loss.item() > 0
+    # the prior, its action embedding and the generator learn from it; the posterior and the controller do not
+    module = model.policy.mlp_extractor
+    model.policy.optimizer.zero_grad()
+    terms.forecast_loss.backward()
+    for part in (module.posterior, module.controller, module.fusion):
+        assert all(p.grad is None or not p.grad.any() for p in part.parameters())
+    for part in (module.prior, module.prior_action_embedding, module.generator):
+        assert any(p.grad is not None and p.grad.any() for p in part.parameters())
+    # the paper's terms are the same with and without it (drawn before the forecast's noise)
+    plain = make_model(env, n_steps=50)
+    plain.policy.load_state_dict(model.policy.state_dict())
+    plain.policy.set_training_mode(False)
+    th.manual_seed(0)
+    b = plain.loss_terms(batch)
+    assert th.allclose(terms.ce_loss, b.ce_loss) and th.allclose(terms.recon_loss, b.recon_loss)
+    assert th.allclose(terms.kl_loss, b.kl_loss) and b.forecast_loss.item() == 0.0
+    before = terms.forecast_loss.item()
+    for _ in range(60):
+        model.policy.set_training_mode(True)
+        model._optimize({"forecast_loss": model.loss_terms(batch).forecast_loss})
+    model.policy.set_training_mode(False)
+    assert model.loss_terms(batch).forecast_loss.item() < 0.7 * before

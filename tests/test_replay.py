@@ -227,3 +227,31 @@ def test_a_frozen_f_trains_on_the_rollouts_features_as_on_its_observations_with_
     assert again_lookups - acting == 2 * 48 * 6
     with pytest.raises(ValueError, match="features_dim must be a positive size"):
         kept.rollout_buffer.keep_features(0)
+
+
+def test_the_replay_keeps_the_forecast_labels_and_saves_them(tmp_path):
+    env = make_vec_env("InfoNav/TestHouse-v0", n_envs=2, seed=0, env_kwargs=dict(resolution=16, forecast_labels=True))
+    kwargs = dict(n_steps=8, seed=0, device="cpu", use_rms_prop=False, forecast_coef=1.0)
+    kwargs.update(replay_size=100, replay_steps=2, replay_batch_size=8, policy_kwargs={**SMALL_POLICY, "freeze_encoder": True})
+    model = InfoNavA2C("MultiInputPolicy", env, **kwargs)
+    model.learn(3 * 16)
+    replay = model.replay
+    assert len(replay) == 48 and replay.forecast_states.shape == (100, model.policy.features_extractor.state_dim)
+    batch = next(model.rollout_buffer.get(batch_size=None))
+    with th.no_grad():
+        states = model.policy.features_extractor.encode_images(model.policy._preprocess_image(batch.forecast_next_views))
+    # the last rollout's a^f_t and f(x^f_{t+1}), bit for bit (compared as sets: the buffer hands them out shuffled)
+    kept = sorted((a, *s) for a, s in zip(replay.forecast_actions[32:48].tolist(), replay.forecast_states[32:48].tolist()))
+    assert kept == sorted((a, *s) for a, s in zip(batch.forecast_actions.tolist(), states.tolist()))
+    assert (replay.forecast_actions[:48] >= 0).all() and (replay.forecast_actions[48:] == -1).all()
+    sample = replay.sample(8)
+    assert sample.forecast_actions.shape == (8,) and sample.forecast_states.shape[0] == 8
+    model.save(tmp_path / "model.zip")
+    model.save_replay_buffer(tmp_path / "replay.pt")
+    loaded = InfoNavA2C.load(tmp_path / "model.zip", env=env, device="cpu")
+    assert loaded.forecast_coef == 1.0
+    loaded.load_replay_buffer(tmp_path / "replay.pt")
+    assert th.equal(loaded.replay.forecast_states, replay.forecast_states)
+    assert th.equal(loaded.replay.forecast_actions, replay.forecast_actions)
+    loaded.learn(16, reset_num_timesteps=False)
+    assert len(loaded.replay) == 64
