@@ -19,16 +19,15 @@ from next_view_probe import STOP, collect, nearest, probe  # noqa: E402
 ENV, KW = "InfoNav/TestHouse-v0", {"resolution": 16}
 
 
+def small_model():
+    env = make_vec_env(ENV, n_envs=2, seed=0, env_kwargs=KW)
+    policy_kwargs = dict(state_dim=16, latent_dim=8, controller_arch=(16,))
+    return InfoNavA2C("MultiInputPolicy", env, n_steps=5, seed=0, device="cpu", policy_kwargs=policy_kwargs)
+
+
 @pytest.fixture(scope="module")
 def model_env_data():
-    model = InfoNavA2C(
-        "MultiInputPolicy",
-        make_vec_env(ENV, n_envs=2, seed=0, env_kwargs=KW),
-        n_steps=5,
-        seed=0,
-        device="cpu",
-        policy_kwargs=dict(state_dim=16, latent_dim=8, controller_arch=(16,)),
-    )
+    model = small_model()
     model.learn(50)
     env = make_env(ENV, KW)
     tasks = sample_tasks(env, 4, seed=1)
@@ -70,14 +69,7 @@ def test_a_prior_fitted_on_every_movement_forecasts_the_views_it_was_fitted_on()
     from next_view_probe import encode, prior_forecasts
 
     # an untrained model: its f keeps the views apart (the fixture's, trained briefly, has shrunk its states)
-    model = InfoNavA2C(
-        "MultiInputPolicy",
-        make_vec_env(ENV, n_envs=2, seed=0, env_kwargs=KW),
-        n_steps=5,
-        seed=0,
-        device="cpu",
-        policy_kwargs=dict(state_dim=16, latent_dim=8, controller_arch=(16,)),
-    )
+    model = small_model()
     env = make_env(ENV, KW)
     batch = encode(model.policy, collect(model, env, sample_tasks(env, 4, seed=1), seed=3))
     chance = float((1.0 / batch["valid"].sum(1).float()).mean())
