@@ -94,10 +94,7 @@ def encode(policy: Any, data: dict[str, Any]) -> dict[str, th.Tensor]:
 
 def prior_next_state(module: ImaginationModule, features: th.Tensor, actions: th.Tensor, use_mean: bool) -> th.Tensor:
     """s_{t+1} generated from p(z | x_t, a) (its mean, or a sample) for the given actions."""
-    views, _, _ = split_features(features, module.layout)
-    one_hot = th.nn.functional.one_hot(actions, module.n_actions).to(features.dtype)
-    x = views.flatten(1) if module.prior_input == "views" else views[:, 0]
-    mean, log_var = module.prior(th.cat([x, module.prior_action_embedding(one_hot)], dim=1))
+    mean, log_var = module.prior_of(split_features(features, module.layout)[0], actions)
     return module.generator(mean if use_mean else mean + (0.5 * log_var).exp() * th.randn_like(mean))
 
 
