@@ -215,6 +215,36 @@ def test_forecast_labels_show_the_view_a_random_unblocked_move_leads_to(scene):
         GraphNavEnv([scene], goal_classes=GOALS, forecast_labels=1)
 
 
+def test_random_tie_break_draws_a_gt_among_the_shortest_actions(scene):
+    env = GraphNavEnv([scene], goal_classes=GOALS, oracle_tie_break="random")
+    plain = GraphNavEnv([scene], goal_classes=GOALS)
+    rt = env._runtimes["testhouse"]
+    obs, info = env.reset(seed=4)
+    _, plain_info = plain.reset(seed=4)
+    assert info["task"] == plain_info["task"]  # the tie draws leave the task stream as it is
+    rng = np.random.default_rng(1)
+    chosen: dict[int, set[int]] = {}
+    for _ in range(600):
+        s = env._state
+        obs, _, term, trunc, info = env.step(action := int(rng.integers(STOP)))
+        _, _, _, _, plain_info = plain.step(action)
+        a, mask = info["oracle_action"], info["oracle_shortest_actions"]
+        assert mask == plain_info["oracle_shortest_actions"] and mask >> a & 1  # a shortest action, always
+        assert plain_info["oracle_action"] == (mask & -mask).bit_length() - 1  # the plain oracle: the lowest id
+        nxt = rt.transitions[s][a] if a != STOP else s
+        np.testing.assert_array_equal(info["oracle_next_view"], rt.images[nxt])  # the view a^gt leads to
+        if bin(mask).count("1") > 1:
+            chosen.setdefault(mask, set()).add(a)
+        if term or trunc:
+            env.reset()
+            plain.reset()
+    # among tied actions every one is drawn, not the lowest id alone
+    assert chosen and sum(len(v) for v in chosen.values()) > len(chosen) * 1.5
+    sb3_check_env(env, warn=True)
+    with pytest.raises(ValueError, match="oracle_tie_break must be 'lowest' or 'random', got 'first'"):
+        GraphNavEnv([scene], goal_classes=GOALS, oracle_tie_break="first")
+
+
 def test_stop_outside_the_goal_set_fails(env):
     _, info = env.reset(seed=5)
     assert not env.field.goal[info["task"]["start"]]

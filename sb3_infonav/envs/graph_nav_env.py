@@ -28,6 +28,8 @@ NO_ACTION = len(ACTIONS)  # prev_action at the first step of an episode
 COLLIDED = NO_ACTION + 1
 #: the number of prev_action values with ``prev_collision=True`` (any action, none, any action that collided)
 N_PREV_WITH_COLLISION = COLLIDED + NO_ACTION
+# the actions whose bits are set in a shortest-actions mask, per mask value
+_ACTIONS_OF_MASK = [[a for a in range(len(ACTIONS)) if m >> a & 1] for m in range(1 << len(ACTIONS))]
 MAX_STEPS = 100
 
 
@@ -113,6 +115,11 @@ class GraphNavEnv(gym.Env):
         view of the state it leads to: a label of the dynamics for every action, where ``oracle_next_view`` shows only
         the oracle's (the lowest id among the shortest actions, which is hardly ever a turn). Drawn from a generator
         of its own, so that the tasks and everything else stay those of the same seed without it
+    :param oracle_tie_break: which of several equally short actions is ``oracle_action`` (a^gt_t, with
+        ``oracle_next_view`` the view it leads to): ``"lowest"``, the lowest id (the authors' oracle; a turn in about
+        1% of the states, so the prior hardly sees what a turn shows), or ``"random"``, drawn uniformly among them at
+        each step from a generator of its own (the tasks stay those of the same seed). ``oracle_shortest_actions``
+        and ``oracle_action()`` are unchanged
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -138,6 +145,7 @@ class GraphNavEnv(gym.Env):
         prev_collision: bool = False,
         label_distance: float | None = None,
         forecast_labels: bool = False,
+        oracle_tie_break: str = "lowest",
     ) -> None:
         super().__init__()
         if targets not in ("known", "novel", "all"):
@@ -164,6 +172,10 @@ class GraphNavEnv(gym.Env):
             raise ValueError(f"forecast_labels must be True or False, got {forecast_labels!r}")
         self.forecast_labels = bool(forecast_labels)
         self._forecast_rng = np.random.default_rng()
+        if oracle_tie_break not in ("lowest", "random"):
+            raise ValueError(f"oracle_tie_break must be 'lowest' or 'random', got {oracle_tie_break!r}")
+        self.oracle_tie_break = oracle_tie_break
+        self._tie_rng = np.random.default_rng()
         self._runtimes = {s.name: _SceneRuntime(s, modality, resolution) for s in chosen}
         self.label_distance = self._check_label_distance(label_distance, success_distance, chosen)
         self.scene_names = list(self._runtimes)
@@ -358,6 +370,7 @@ class GraphNavEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self._forecast_rng = np.random.default_rng([int(seed), 1])
+            self._tie_rng = np.random.default_rng([int(seed), 2])
         options = options or {}
         if "task" in options:
             t = options["task"]
@@ -422,6 +435,10 @@ class GraphNavEnv(gym.Env):
             raise ValueError(f"action must be an integer in 0..6 ({', '.join(ACTIONS)}), got {action!r}")
         rt, s = self._rt, self._state
         label = self._oracle[s]
+        if self.oracle_tie_break == "random":
+            ties = _ACTIONS_OF_MASK[self._shortest_actions[s]]
+            if len(ties) > 1:
+                label = ties[int(self._tie_rng.integers(len(ties)))]
         # oracle labels belong to s_t, the state the action is taken in
         next_gt = rt.transitions[s][label] if 0 <= label < STOP else s
         extra = [next_gt]
