@@ -19,11 +19,9 @@ The same task list, seeds and sampling as ``sb3-infonav evaluate --seed S``; ``p
 
 from __future__ import annotations
 
-import argparse
-import json
-from pathlib import Path
 from typing import Any
 
+import _probe_cli  # benchmarks/_probe_cli.py (the script's folder)
 import numpy as np
 import torch as th
 
@@ -85,25 +83,10 @@ class ImaginedPolicy(ev.ModelPolicy):
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("model", help="an InfoNavA2C .zip")
-    p.add_argument("--env", default="InfoNav/SynthHouse-v0")
-    p.add_argument("--split", default="test")
-    p.add_argument("--targets", default="known")
-    p.add_argument("--episodes", type=int, default=None, help="tasks of the split's list (default: all)")
-    p.add_argument("--seed", type=int, default=0)
+    p = _probe_cli.parser(__doc__, "an InfoNavA2C .zip", None, "tasks of the split's list (default: all)")
     p.add_argument("--sources", nargs="+", default=list(SOURCES), choices=SOURCES)
-    p.add_argument("--json", default=None, help="write the summaries here")
     args = p.parse_args()
-
-    model = ev.load_model(args.model, "infonav_a2c", "cpu")
-    split = None if args.split == "all" else args.split  # as sb3-infonav evaluate: every scene
-    env_kwargs: dict[str, Any] = {"split": split, "targets": args.targets}
-    resolution = ev.model_resolution(model)
-    if resolution is not None:
-        env_kwargs["resolution"] = resolution
-    ref = ev.make_env(args.env, env_kwargs)
-    ev.check_spaces(model, ref)
+    model, env_kwargs, ref = _probe_cli.load(args)
     own = ref.task_list
     tasks = ev.sample_tasks(ref, args.episodes or (len(own) if own else 250), args.seed)
     keys = ("sr", "spl", "end_success", "end_wrong_stop", "end_step_limit", "mean_path_length")
@@ -112,11 +95,7 @@ def main() -> None:
         result = ev.evaluate(args.env, tasks, ImaginedPolicy(model, source, args.seed), env_kwargs, seed=args.seed)
         summaries[source] = {k: result.summary[k] for k in keys}
         print(source, " ".join(f"{k} {v:.3f}" for k, v in summaries[source].items()), flush=True)
-    if args.json:
-        record = {"model": args.model, "env": args.env, "split": args.split, "targets": args.targets, "seed": args.seed}
-        record.update(n_tasks=len(tasks), summaries=summaries)
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(record, indent=1))
+    _probe_cli.write_record(args, n_tasks=len(tasks), summaries=summaries)
 
 
 if __name__ == "__main__":

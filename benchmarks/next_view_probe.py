@@ -19,11 +19,9 @@ imagination is judged against their states f(x^a_{t+1}), the reconstruction's ta
 
 from __future__ import annotations
 
-import argparse
-import json
-from pathlib import Path
 from typing import Any
 
+import _probe_cli  # benchmarks/_probe_cli.py (the script's folder)
 import numpy as np
 import torch as th
 
@@ -157,32 +155,14 @@ def probe(model: Any, data: dict[str, Any], seed: int) -> dict[str, Any]:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("model", help="an InfoNavA2C .zip with the conditional prior")
-    p.add_argument("--env", default="InfoNav/SynthHouse-v0")
-    p.add_argument("--split", default="test")
-    p.add_argument("--targets", default="known")
-    p.add_argument("--episodes", type=int, default=100, help="tasks of the split's list")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--json", default=None, help="write the result here")
+    p = _probe_cli.parser(__doc__, "an InfoNavA2C .zip with the conditional prior", 100, "tasks of the split's list")
     args = p.parse_args()
-
-    model = ev.load_model(args.model, "infonav_a2c", "cpu")
-    env_kwargs: dict[str, Any] = {"split": None if args.split == "all" else args.split, "targets": args.targets}
-    resolution = ev.model_resolution(model)
-    if resolution is not None:
-        env_kwargs["resolution"] = resolution
-    env = ev.make_env(args.env, env_kwargs)
-    ev.check_spaces(model, env)
+    model, _, env = _probe_cli.load(args)
     tasks = ev.sample_tasks(env, args.episodes, args.seed)
     result = probe(model, collect(model, env, tasks, args.seed), args.seed)
     for k, v in result.items():
         print(f"{k:40s} {v:.3f}" if isinstance(v, float) else f"{k:40s} {v}")
-    if args.json:
-        record = {"model": args.model, "env": args.env, "split": args.split, "targets": args.targets, "seed": args.seed}
-        record.update(n_tasks=len(tasks), result=result)
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(record, indent=1))
+    _probe_cli.write_record(args, n_tasks=len(tasks), result=result)
 
 
 if __name__ == "__main__":
