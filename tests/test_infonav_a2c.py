@@ -30,6 +30,27 @@ def collect(model):
     return model.rollout_buffer
 
 
+def assert_term_moves(model, loss, moved, still):
+    """``loss``'s gradients reach every part in ``moved`` and none in ``still``."""
+    model.policy.optimizer.zero_grad()
+    loss.backward()
+    for part in still:
+        assert all(p.grad is None or not p.grad.any() for p in part.parameters())
+    for part in moved:
+        assert any(p.grad is not None and p.grad.any() for p in part.parameters())
+
+
+def assert_term_falls(model, batch, name, updates):
+    """``updates`` optimizer steps on the term ``name`` alone bring it below 70% of where it started."""
+    model.policy.set_training_mode(False)
+    before = getattr(model.loss_terms(batch), name).item()
+    for _ in range(updates):
+        model.policy.set_training_mode(True)
+        model._optimize({name: getattr(model.loss_terms(batch), name)})
+    model.policy.set_training_mode(False)
+    assert getattr(model.loss_terms(batch), name).item() < 0.7 * before
+
+
 def test_labels_are_stored_with_the_observation_they_label():
     model = make_model(n_envs=3, n_steps=40)
     assert isinstance(model.env, VecTransposeImage)  # images reach the buffer channel-first, infos stay channel-last
@@ -311,11 +332,7 @@ def test_the_prior_cross_entropy_trains_the_controller_to_read_the_priors_next_s
     assert terms.prior_ce_loss.item() > 0
     # the prior's s_{t+1} is held fixed: the term moves the controller and the action head, not the prior or generator
     module = model.policy.mlp_extractor
-    model.policy.optimizer.zero_grad()
-    terms.prior_ce_loss.backward()
-    for part in (module.prior, module.generator, module.posterior):
-        assert all(p.grad is None or not p.grad.any() for p in part.parameters())
-    assert any(p.grad is not None and p.grad.any() for p in module.controller.parameters())
+    assert_term_moves(model, terms.prior_ce_loss, [module.controller], [module.prior, module.generator, module.posterior])
     # the posterior's pass is the same with and without the term (one controller pass for both)
     plain = make_model(env, n_steps=50)
     plain.policy.load_state_dict(model.policy.state_dict())
@@ -326,12 +343,7 @@ def test_the_prior_cross_entropy_trains_the_controller_to_read_the_priors_next_s
     b = plain.loss_terms(batch)
     assert th.allclose(a.ce_loss, b.ce_loss) and th.allclose(a.recon_loss, b.recon_loss)
     assert b.prior_ce_loss.item() == 0.0
-    before = terms.prior_ce_loss.item()
-    for _ in range(40):
-        model.policy.set_training_mode(True)
-        model._optimize({"prior_ce_loss": model.loss_terms(batch).prior_ce_loss})
-    model.policy.set_training_mode(False)
-    assert model.loss_terms(batch).prior_ce_loss.item() < 0.7 * before
+    assert_term_falls(model, batch, "prior_ce_loss", 40)
 
 
 def test_a_controller_reading_all_four_views_trains_saves_and_loads(tmp_path):
@@ -406,12 +418,8 @@ def test_the_forecast_trains_the_prior_and_generator_on_what_a_random_movement_s
     assert terms.forecast_loss.item() > 0
     # the prior, its action embedding and the generator learn from it; the posterior and the controller do not
     module = model.policy.mlp_extractor
-    model.policy.optimizer.zero_grad()
-    terms.forecast_loss.backward()
-    for part in (module.posterior, module.controller, module.fusion):
-        assert all(p.grad is None or not p.grad.any() for p in part.parameters())
-    for part in (module.prior, module.prior_action_embedding, module.generator):
-        assert any(p.grad is not None and p.grad.any() for p in part.parameters())
+    moved = [module.prior, module.prior_action_embedding, module.generator]
+    assert_term_moves(model, terms.forecast_loss, moved, [module.posterior, module.controller, module.fusion])
     # the paper's terms are the same with and without it (drawn before the forecast's noise)
     plain = make_model(env, n_steps=50)
     plain.policy.load_state_dict(model.policy.state_dict())
@@ -420,9 +428,4 @@ def test_the_forecast_trains_the_prior_and_generator_on_what_a_random_movement_s
     b = plain.loss_terms(batch)
     assert th.allclose(terms.ce_loss, b.ce_loss) and th.allclose(terms.recon_loss, b.recon_loss)
     assert th.allclose(terms.kl_loss, b.kl_loss) and b.forecast_loss.item() == 0.0
-    before = terms.forecast_loss.item()
-    for _ in range(60):
-        model.policy.set_training_mode(True)
-        model._optimize({"forecast_loss": model.loss_terms(batch).forecast_loss})
-    model.policy.set_training_mode(False)
-    assert model.loss_terms(batch).forecast_loss.item() < 0.7 * before
+    assert_term_falls(model, batch, "forecast_loss", 60)
