@@ -116,10 +116,10 @@ class GraphNavEnv(gym.Env):
         the oracle's (the lowest id among the shortest actions, which is hardly ever a turn). Drawn from a generator
         of its own, so that the tasks and everything else stay those of the same seed without it
     :param oracle_tie_break: which of several equally short actions is ``oracle_action`` (a^gt_t, with
-        ``oracle_next_view`` the view it leads to): ``"lowest"``, the lowest id (the authors' oracle; a turn in about
-        1% of the states, so the prior hardly sees what a turn shows), or ``"random"``, drawn uniformly among them at
-        each step from a generator of its own (the tasks stay those of the same seed). ``oracle_shortest_actions``
-        and ``oracle_action()`` are unchanged
+        ``oracle_next_view`` the view it leads to): ``"lowest"``, the lowest id (the authors' oracle; on SynthHouse a
+        turn in 0.8% of the states an agent visits and 4.2% of a random walk's, so the prior hardly sees what a turn
+        shows), or ``"random"``, drawn uniformly among them at each step from a generator of its own (the tasks stay
+        those of the same seed). ``oracle_shortest_actions`` and ``oracle_action()`` are unchanged
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
