@@ -78,3 +78,25 @@ def test_a_prior_fitted_on_every_movement_forecasts_the_views_it_was_fitted_on()
         assert curve[-1][1] < 0.5 * curve[0][1]
         assert prior_forecasts(module, batch)["forecasts_its_action"] > 2 * chance
     assert module.prior.trunk[0].in_features == 5 * model.policy.features_extractor.state_dim
+
+
+def test_the_imagination_fit_routes_the_cross_entropy_as_each_variant_says(model_env_data):
+    from imagination_fit import build, terms
+    from next_view_probe import encode
+
+    model, _, _, data = model_env_data
+    batch = encode(model.policy, data)
+    reached = {}
+    for variant in ("agent", "generator_by_recon", "ce_detached"):
+        module, head = build(model, seed=0, prior_input=None)
+        ce, recon, kl, logits = terms(module, head, batch, variant)
+        assert logits.shape == (len(batch["a_gt"]), STOP + 1) and th.isfinite(ce + recon + kl)
+        ce.backward()
+        reached[variant] = {
+            name: any(p.grad is not None and p.grad.abs().sum() > 0 for p in part.parameters())
+            for name, part in (("posterior", module.posterior), ("generator", module.generator), ("head", head))
+        }
+    assert reached["agent"] == {"posterior": True, "generator": True, "head": True}
+    # E_1 reaches z through the generator without changing it
+    assert reached["generator_by_recon"] == {"posterior": True, "generator": False, "head": True}
+    assert reached["ce_detached"] == {"posterior": False, "generator": False, "head": True}
