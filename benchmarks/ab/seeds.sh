@@ -5,12 +5,13 @@
 #   bash benchmarks/ab/seeds.sh "12 13" eps40=benchmarks/ab/default_eps1e-8.yml tdeps40=benchmarks/ab/td_a3c_bc_eps1e-8.yml
 #
 # For each seed S, f is pretrained once into runs/fS/encoder.pt (the default's: 160 houses, 16 epochs, distance and
-# bearing; kept when the file exists) and every NAME=CONFIG trains on it into runs/NAME_sS: a new run, continued with
-# --resume when the directory holds an unfinished one, left alone when finished. Each finished run's best_model.zip
-# is evaluated on the test tasks with known and novel targets, and its config.yml, evaluations.json,
-# train_summary.json, encoder.pt.json and the two metrics.json (as test_{known,novel}_metrics.json) are copied to
-# docs/results/runs/NAME_sS (a finished run with its records is left alone). The processes of a stage run at once, one torch thread each (on 2 cores two at once
-# take about 65 min for 250k steps, four about twice that). Logs: runs/fS/pretrain.log, runs/NAME_sS.log.
+# bearing; kept when the file exists; a config that pretrains another f is refused by --encoder's check) and every
+# NAME=CONFIG trains on it into runs/NAME_sS: a new run, continued with --resume when the directory holds an
+# unfinished one, left alone when finished. Each finished run's best_model.zip is evaluated on the test tasks with
+# known and novel targets, and its config.yml, evaluations.json, train_summary.json, encoder.pt.json and the two
+# metrics.json (as test_{known,novel}_metrics.json) are copied to docs/results/runs/NAME_sS (a finished run with its
+# records is left alone). The processes of a stage run at once, one torch thread each (on 2 cores two at once take
+# about 65 min for 250k steps, four about twice that). Logs: runs/fS/pretrain.log, runs/NAME_sS.log.
 # DRY=1 prints the commands instead of running them.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -48,17 +49,16 @@ finished() {  # a train_summary.json that is not an interrupted run's
 train_and_record() {
     local name=$1 config=$2 s=$3
     local out="runs/${name}_s$s" rec="docs/results/runs/${name}_s$s"
-    if finished "$out" && [ -f "$rec/test_novel_metrics.json" ]; then
-        echo "$out: finished and recorded in $rec"
-        return 0
-    fi
-    if ! finished "$out"; then
-        if [ -f "$out/config.yml" ]; then
-            run sb3-infonav train --resume "$out" >> "$(log "$out.log")" 2>&1
-        else
-            run sb3-infonav train --config "$config" --out "$out" --seed "$s" --encoder "runs/f$s/encoder.pt" \
-                > "$(log "$out.log")" 2>&1
+    if finished "$out"; then
+        if [ -f "$rec/test_novel_metrics.json" ]; then
+            echo "$out: finished and recorded in $rec"
+            return 0
         fi
+    elif [ -f "$out/config.yml" ]; then
+        run sb3-infonav train --resume "$out" >> "$(log "$out.log")" 2>&1
+    else
+        run sb3-infonav train --config "$config" --out "$out" --seed "$s" --encoder "runs/f$s/encoder.pt" \
+            > "$(log "$out.log")" 2>&1
     fi
     for t in known novel; do
         run sb3-infonav evaluate "$out/best_model.zip" --split test --targets $t --out "runs/eval/${name}_s$s/test_$t" \
