@@ -127,8 +127,10 @@ def paired_t(diffs: np.ndarray) -> tuple[float, float]:
     """The paired t statistic of per-seed differences and its two-sided p (n - 1 degrees of freedom)."""
     if len(diffs) < 2:
         return math.nan, math.nan
-    if np.ptp(diffs) == 0.0:  # no spread: scipy would warn and divide by zero
-        return (math.copysign(math.inf, diffs[0]), 0.0) if diffs[0] else (math.nan, math.nan)
+    # no spread, to float rounding (validation SR 46 - 40.4 and 50 - 44.4 points, made from fractions, differ by 7e-15):
+    # scipy would divide by about zero
+    if np.ptp(diffs) <= 1e-9 * max(1.0, float(np.max(np.abs(diffs)))):
+        return (math.copysign(math.inf, diffs[0]), 0.0) if abs(diffs[0]) > 1e-9 else (math.nan, math.nan)
     result = stats.ttest_1samp(diffs, 0.0)
     return float(result.statistic), float(result.pvalue)
 

@@ -172,6 +172,8 @@ def test_no_difference_at_all_has_no_t_and_no_p():
     assert math.isnan(t) and math.isnan(p)
     t, p = _module().paired_t(np.full(3, -1.5))
     assert t == -math.inf and p == 0.0
+    t, p = _module().paired_t(np.array([0.46, 0.5]) * 100 - np.array([0.404, 0.444]) * 100)  # equal up to rounding
+    assert t == math.inf and p == 0.0
 
 
 def test_a_margin_on_the_tasks_whose_goal_is_visible_reads_only_those(tmp_path):
