@@ -60,6 +60,10 @@ train_and_record() {
         run sb3-infonav train --config "$config" --out "$out" --seed "$s" --encoder "runs/f$s/encoder.pt" \
             > "$(log "$out.log")" 2>&1
     fi
+    if [ -z "${DRY:-}" ] && ! finished "$out"; then  # stopped by a signal: its best model is not the run's
+        echo "$out: interrupted, not recorded; run the same command again to continue it" >&2
+        return 1
+    fi
     for t in known novel; do
         run sb3-infonav evaluate "$out/best_model.zip" --split test --targets $t --out "runs/eval/${name}_s$s/test_$t" \
             >> "$(log "$out.log")" 2>&1
