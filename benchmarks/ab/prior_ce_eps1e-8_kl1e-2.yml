@@ -1,8 +1,8 @@
 # benchmarks/ab/prior_ce_eps1e-8.yml (the controller also trained on the prior's s_{t+1}, Adam eps 1e-8) with the KL
 # at the reconstruction's weight (kl_coef: 0.01, gamma = beta on per-dimension means), which pulls q(z | x_t, g) toward
-# p(z | f(x_t), a^gt_t). Measured (docs/RESULTS.md, seeds 8, 10, 11): posterior and prior meet in a code of the action,
-# not an imagined next view, and test SR on known targets is +3.2 over TD-A3C(BC) at eps 1e-8 (3 of 3 seeds) while
-# best validation SR is -1.6 (0 of 3).
+# p(z | f(x_t), a^gt_t). Measured (docs/RESULTS.md, seeds 8-11): posterior and prior meet in a code of the action,
+# not an imagined next view, and against TD-A3C(BC) at eps 1e-8 test SR is +1.5 on known targets (3 of 4 seeds),
+# -0.7 on novel ones (2 of 4) and best validation SR -3.4 (0 of 4): a tie.
 InfoNav/SynthHouse-v0:
   # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
   # - f is pretrained on the objects visible in each view of the training houses and on each visible class's
