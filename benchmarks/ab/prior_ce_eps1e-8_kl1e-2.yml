@@ -1,8 +1,8 @@
 # benchmarks/ab/prior_ce_eps1e-8.yml (the controller also trained on the prior's s_{t+1}, Adam eps 1e-8) with the KL
 # at the reconstruction's weight (kl_coef: 0.01, gamma = beta on per-dimension means), which pulls q(z | x_t, g) toward
-# p(z | f(x_t), a^gt_t). Measured (docs/RESULTS.md, seeds 8-11): posterior and prior meet in a code of the action,
-# not an imagined next view, and against TD-A3C(BC) at eps 1e-8 test SR is +1.5 on known targets (3 of 4 seeds),
-# -0.7 on novel ones (2 of 4) and best validation SR -3.4 (0 of 4): a tie.
+# p(z | f(x_t), a^gt_t). Measured (docs/RESULTS.md, seeds 8-12): posterior and prior meet in a code of the action,
+# not an imagined next view, and against TD-A3C(BC) at eps 1e-8 test SR is +0.6 on known targets (3 of 5 seeds),
+# -0.2 on novel ones (3 of 5) and best validation SR -3.4 (0 of 5): a tie.
 InfoNav/SynthHouse-v0:
   # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
   # - f is pretrained on the objects visible in each view of the training houses and on each visible class's
