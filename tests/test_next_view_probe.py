@@ -100,3 +100,31 @@ def test_the_imagination_fit_routes_the_cross_entropy_as_each_variant_says(model
     # E_1 reaches z through the generator without changing it
     assert reached["generator_by_recon"] == {"posterior": True, "generator": False, "head": True}
     assert reached["ce_detached"] == {"posterior": False, "generator": False, "head": True}
+
+
+def test_the_look_ahead_variants_read_the_next_views_and_fit_the_forecaster_by_reconstruction_alone(model_env_data):
+    from imagination_fit import build, terms
+    from next_view_probe import encode
+
+    model, _, _, data = model_env_data
+    batch = encode(model.policy, data)
+    module, head = build(model, seed=0, prior_input=None, variant="bc")
+    ce, recon, _, logits = terms(module, head, batch, "bc")
+    assert logits.shape == (len(batch["a_gt"]), STOP + 1) and float(recon) == 0.0 and th.isfinite(ce)
+
+    module, head = build(model, seed=0, prior_input=None, variant="bc_next_views")
+    module.eval()  # no state dropout: the same batch gives the same logits
+    _, _, _, logits = terms(module, head, batch, "bc_next_views")
+    moved = dict(batch, cand=batch["cand"].flip(1))  # every movement scored on another movement's view
+    _, _, _, moved_logits = terms(module, head, moved, "bc_next_views")
+    assert not th.allclose(logits[:, :STOP], moved_logits[:, :STOP])
+    th.testing.assert_close(logits[:, STOP], moved_logits[:, STOP])  # the stop has no next view to score
+
+    module, head = build(model, seed=0, prior_input=None, variant="bc_forecast")
+    ce, recon, _, _ = terms(module, head, batch, "bc_forecast")
+    assert float(recon) > 0.0
+    ce.backward(retain_graph=True)
+    assert all(p.grad is None or p.grad.abs().sum() == 0 for p in module.forecaster.parameters())
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in module.score.parameters())
+    recon.backward()
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in module.forecaster.parameters())
