@@ -28,7 +28,9 @@ env's ``oracle_tie_break="random"``), where the gap between a prior fitted alone
 and ``--clip`` set Adam's eps and the clipping of the gradients' norm (the agent's: 1e-5 and 0.5). Reported on the
 unseen houses: the controller's argmax among the shortest actions (the agent's oracle accuracy), the posterior's
 s_{t+1} nearest a shortest action's view, and the prior's forecast of each movement's view (``prior_forecasts`` of
-``next_view_probe.py``; chance about 0.19).
+``next_view_probe.py``; chance about 0.19). The argmax is also judged at ten checkpoints along each fit, since the
+fits memorize their states and the held-out share moves between checkpoints; ``--states`` keeps the collected states
+for the next run of the same model.
 
     python benchmarks/imagination_fit.py runs/tie40_s11/best_model.zip --tie-break random \
         --json docs/results/imagination_fit_tie40_s11.json
@@ -297,7 +299,8 @@ def main() -> None:
         for variant in args.variants:
             name = f"{variant}_kl{kl_coef:g}"
             result[name] = fit(model, batches, variant, args.recon, kl_coef, args)
-            print(name, json.dumps(result[name]["test"]), flush=True)
+            best = max(acc for _, acc in result[name]["curve_step_test_argmax_in_shortest"])
+            print(name, json.dumps(result[name]["test"]), f"best along the fit {best:.4f}", flush=True)
     if args.json:
         record = {"model": args.model, "env": args.env, "seed": args.seed, "steps": args.steps, "lr": args.lr}
         record.update(batch_size=args.batch_size, recon_coef=args.recon, eps=args.eps, clip=args.clip)
