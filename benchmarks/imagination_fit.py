@@ -274,8 +274,13 @@ def main() -> None:
     model = ev.load_model(args.model, "infonav_a2c", "cpu")
     model.policy.set_training_mode(False)
     batches = {}
-    if args.states and Path(args.states).exists():  # the states of an earlier run of the same arguments
-        batches = th.load(args.states)
+    # the states an earlier run collected (its tasks drawn with its --seed), for the same model and episode counts
+    collected = {"model": args.model, "train": args.train_episodes, "test": args.test_episodes}
+    if args.states and Path(args.states).exists():
+        saved = th.load(args.states)
+        if saved.pop("collected", None) != collected:
+            raise ValueError(f"--states {args.states} holds states collected for other arguments; expected {collected}")
+        batches = saved
     for split, n in (("train", args.train_episodes), ("test", args.test_episodes)):
         if split in batches:
             continue
@@ -288,7 +293,7 @@ def main() -> None:
         batches[split] = batch
         print(f"{split}: {len(batch['a_gt'])} states", flush=True)
     if args.states:
-        th.save(batches, args.states)
+        th.save({**batches, "collected": collected}, args.states)
     valid = batches["test"]["valid"]
     result: dict[str, Any] = {
         "n_states": {k: len(b["a_gt"]) for k, b in batches.items()},

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -128,3 +129,23 @@ def test_the_look_ahead_variants_read_the_next_views_and_fit_the_forecaster_by_r
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in module.score.parameters())
     recon.backward()
     assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in module.forecaster.parameters())
+
+
+def test_the_imagination_fit_reuses_its_states_only_for_the_arguments_that_collected_them(tmp_path, monkeypatch):
+    import imagination_fit
+
+    model = small_model()
+    model.save(tmp_path / "model.zip")
+    states = tmp_path / "states.pt"
+    argv = ["imagination_fit.py", str(tmp_path / "model.zip"), "--env", ENV, "--train-episodes", "2", "--steps", "10"]
+    argv += ["--variants", "bc", "--kl", "1e-4", "--states", str(states), "--json", str(tmp_path / "fit.json")]
+    monkeypatch.setattr(sys, "argv", [*argv, "--test-episodes", "2"])
+    imagination_fit.main()
+    first = json.loads((tmp_path / "fit.json").read_text())["result"]
+    assert states.exists() and first["n_states"]["test"] > 0
+    monkeypatch.setattr(sys, "argv", [*argv, "--test-episodes", "2", "--seed", "5"])
+    imagination_fit.main()  # the same states, another fit
+    assert json.loads((tmp_path / "fit.json").read_text())["result"]["n_states"] == first["n_states"]
+    monkeypatch.setattr(sys, "argv", [*argv, "--test-episodes", "3"])
+    with pytest.raises(ValueError, match="collected for other arguments"):
+        imagination_fit.main()
