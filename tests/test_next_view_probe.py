@@ -123,7 +123,7 @@ def test_the_look_ahead_variants_read_the_next_views_and_fit_the_forecaster_by_r
 
     module, head = build(model, seed=0, prior_input=None, variant="bc_forecast")
     ce, recon, _, _ = terms(module, head, batch, "bc_forecast")
-    assert float(recon) > 0.0
+    assert recon.item() > 0.0
     ce.backward(retain_graph=True)
     assert all(p.grad is None or p.grad.abs().sum() == 0 for p in module.forecaster.parameters())
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in module.score.parameters())
