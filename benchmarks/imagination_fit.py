@@ -89,7 +89,13 @@ class LookAhead(nn.Module):
         return latent, scores, recon
 
 
-def look_ahead_logits(module: LookAhead, head: nn.Linear, batch: dict[str, th.Tensor]) -> tuple[th.Tensor, th.Tensor]:
+def baseline_logits(
+    module: TargetDrivenModule | LookAhead, head: nn.Linear, batch: dict[str, th.Tensor]
+) -> tuple[th.Tensor, th.Tensor]:
+    """The logits of ``bc`` and of the look-ahead variants, and the forecaster's reconstruction error (0 without one)."""
+    if isinstance(module, TargetDrivenModule):
+        logits = head(module.forward_labelled(batch["features"])[0])
+        return logits, logits.new_zeros(())
     latent, scores, recon = module(batch)
     logits = head(latent)
     return th.cat([logits[:, :STOP] + scores, logits[:, STOP:]], dim=1), recon
@@ -137,12 +143,8 @@ def terms(
     module: nn.Module, head: nn.Linear, batch: dict[str, th.Tensor], variant: str
 ) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
     """E_1, E_2, E_3 and the logits of one batch, as the variant routes the gradients."""
-    if isinstance(module, TargetDrivenModule):
-        logits = head(module.forward_labelled(batch["features"])[0])
-        zero = logits.new_zeros(())
-        return set_ce(F.log_softmax(logits, dim=1), batch), zero, zero, logits
-    if isinstance(module, LookAhead):
-        logits, recon = look_ahead_logits(module, head, batch)
+    if isinstance(module, (TargetDrivenModule, LookAhead)):
+        logits, recon = baseline_logits(module, head, batch)
         return set_ce(F.log_softmax(logits, dim=1), batch), recon, recon.new_zeros(()), logits
     views, goal, prev = split_features(batch["features"], module.layout)
     views, goal = module.state_dropout(views, goal)
@@ -182,10 +184,7 @@ def judge(
     th.manual_seed(seed)
     if isinstance(module, (TargetDrivenModule, LookAhead)):
         with th.no_grad():
-            if isinstance(module, LookAhead):
-                logits, recon = look_ahead_logits(module, head, batch)
-            else:
-                logits, recon = head(module.forward_labelled(batch["features"])[0]), th.zeros(())
+            logits, recon = baseline_logits(module, head, batch)
         module.train()
         return {"argmax_in_shortest": argmax_in_shortest(logits.argmax(1), batch["in_set"]), "recon": float(recon)}
     with th.no_grad():
@@ -281,6 +280,7 @@ def main() -> None:
         if saved.pop("collected", None) != collected:
             raise ValueError(f"--states {args.states} holds states collected for other arguments; expected {collected}")
         batches = saved
+    fresh = not batches
     for split, n in (("train", args.train_episodes), ("test", args.test_episodes)):
         if split in batches:
             continue
@@ -292,7 +292,7 @@ def main() -> None:
         batch = encode(model.policy, collect(model, env, ev.sample_tasks(env, n, args.seed), args.seed))
         batches[split] = batch
         print(f"{split}: {len(batch['a_gt'])} states", flush=True)
-    if args.states:
+    if args.states and fresh:
         th.save({**batches, "collected": collected}, args.states)
     valid = batches["test"]["valid"]
     result: dict[str, Any] = {
