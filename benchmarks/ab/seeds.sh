@@ -5,7 +5,9 @@
 #   bash benchmarks/ab/seeds.sh "12 13" eps40=benchmarks/ab/default_eps1e-8.yml tdeps40=benchmarks/ab/td_a3c_bc_eps1e-8.yml
 #
 # For each seed S, f is pretrained once into runs/fS/encoder.pt (the default's: 160 houses, 16 epochs, distance and
-# bearing; kept when the file exists; a config that pretrains another f is refused by --encoder's check) and every
+# bearing; kept when the file exists; a config that pretrains another f is refused by --encoder's check; TRAIN_HOUSES=N
+# pretrains it on N training houses a category instead of 40, into runs/fS_hN, for configs with env_kwargs
+# train_houses: N) and every
 # NAME=CONFIG trains on it into runs/NAME_sS: a new run, continued with --resume when the directory holds an
 # unfinished one, left alone when finished. Each finished run's best_model.zip is evaluated on the test tasks with
 # known and novel targets, and its config.yml, evaluations.json, train_summary.json, encoder.pt.json and the two
@@ -34,12 +36,16 @@ exec 3>&1  # the commands DRY=1 prints, past the logs' redirections
 run() { if [ -n "${DRY:-}" ]; then echo "$*" >&3; else "$@"; fi; }
 log() { if [ -n "${DRY:-}" ]; then echo /dev/null; else echo "$1"; fi; }
 
+houses=${TRAIN_HOUSES:-40}
+fdir() { if [ "$houses" = 40 ]; then echo "runs/f$1"; else echo "runs/f$1_h$houses"; fi; }
+
 pretrain() {
-    local s=$1
-    [ -f "runs/f$s/encoder.pt" ] && [ -f "runs/f$s/encoder.pt.json" ] && return 0
-    run mkdir -p "runs/f$s"
-    run sb3-infonav pretrain --out "runs/f$s/encoder.pt" --train-houses 40 --epochs 16 --seed "$s" \
-        --geometry-coef 1.0 --state-dim 256 > "$(log "runs/f$s/pretrain.log")" 2>&1
+    local s=$1 f
+    f=$(fdir "$s")
+    [ -f "$f/encoder.pt" ] && [ -f "$f/encoder.pt.json" ] && return 0
+    run mkdir -p "$f"
+    run sb3-infonav pretrain --out "$f/encoder.pt" --train-houses "$houses" --epochs 16 --seed "$s" \
+        --geometry-coef 1.0 --state-dim 256 > "$(log "$f/pretrain.log")" 2>&1
 }
 
 finished() {  # a train_summary.json that is not an interrupted run's
@@ -57,7 +63,7 @@ train_and_record() {
     elif [ -f "$out/config.yml" ]; then
         run sb3-infonav train --resume "$out" >> "$(log "$out.log")" 2>&1
     else
-        run sb3-infonav train --config "$config" --out "$out" --seed "$s" --encoder "runs/f$s/encoder.pt" \
+        run sb3-infonav train --config "$config" --out "$out" --seed "$s" --encoder "$(fdir "$s")/encoder.pt" \
             > "$(log "$out.log")" 2>&1
     fi
     if [ -z "${DRY:-}" ] && ! finished "$out"; then  # stopped by a signal: its best model is not the run's
