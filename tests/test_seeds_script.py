@@ -23,9 +23,7 @@ def layout(tmp_path):
 
 def _dry(layout: Path, *args: str, **env: str) -> subprocess.CompletedProcess:
     script = layout / "benchmarks" / "ab" / "seeds.sh"
-    return subprocess.run(
-        ["bash", str(script), *args], capture_output=True, text=True, env={**os.environ, "DRY": "1", **env}
-    )
+    return subprocess.run(["bash", str(script), *args], capture_output=True, text=True, env={**os.environ, "DRY": "1", **env})
 
 
 def test_f_is_pretrained_on_the_default_houses_and_each_config_trains_on_it(layout):
@@ -34,7 +32,8 @@ def test_f_is_pretrained_on_the_default_houses_and_each_config_trains_on_it(layo
     lines = done.stdout.splitlines()
     assert "sb3-infonav pretrain --out runs/f3/encoder.pt --train-houses 40 --epochs 16 --seed 3" in lines[1]
     assert "sb3-infonav train --config a.yml --out runs/a_s3 --seed 3 --encoder runs/f3/encoder.pt" in lines
-    assert "sb3-infonav evaluate runs/a_s3/best_model.zip --split test --targets novel --out runs/eval/a_s3/test_novel" in lines
+    evaluate = "sb3-infonav evaluate runs/a_s3/best_model.zip --split test --targets novel"
+    assert f"{evaluate} --out runs/eval/a_s3/test_novel" in lines
 
 
 def test_train_houses_pretrains_f_on_those_houses_in_a_directory_of_its_own(layout):
