@@ -30,8 +30,19 @@ compare_runs = importlib.util.module_from_spec(_spec)  # type: ignore[arg-type]
 _spec.loader.exec_module(compare_runs)  # type: ignore[union-attr]
 
 #: what each group keeps of compare_runs.compare's result per target split and metric
-KEPT = ("a", "b", "margin", "mean_a", "mean_b", "mean_margin", "std_margin", "seeds_ahead", "paired_t", "p_two_sided")
-KEPT += ("bootstrap_95",)
+KEPT = (
+    "a",
+    "b",
+    "margin",
+    "mean_a",
+    "mean_b",
+    "mean_margin",
+    "std_margin",
+    "seeds_ahead",
+    "paired_t",
+    "p_two_sided",
+    "bootstrap_95",
+)
 
 
 def parse_group(houses: str, a: str, b: str, seeds: str) -> tuple[int, str, str, list[int]]:
