@@ -2,7 +2,7 @@
 reads committed records).
 
     python benchmarks/margin_by_houses.py --names Ours "TD-A3C(BC)" \\
-        --group 32 "docs/results/runs/ours8_s{seed}" "docs/results/runs/td8_s{seed}" 0,1,2 \\
+        --group 32 "docs/results/runs/ours8_s{seed}" "docs/results/runs/td8_s{seed}" 0,1,2,3 \\
         --group 80 "docs/results/runs/houses20_s{seed}_val250" "docs/results/runs/td20_s{seed}_val250" 0,1,2 \\
         --group 160 "docs/results/runs/houses40_s{seed}" "docs/results/runs/td40_s{seed}" 0,1,2,3,4,5,6,7,8,9,10,11 \\
         --json docs/results/margin_by_houses.json --plot docs/results/margin_by_houses.png
