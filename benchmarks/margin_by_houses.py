@@ -16,18 +16,14 @@ side by side, so whether more houses lift one model more than the other reads of
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import shlex
 import sys
 from pathlib import Path
 from typing import Any
 
+import compare_runs  # benchmarks/compare_runs.py (the script's folder)
 import numpy as np
-
-_spec = importlib.util.spec_from_file_location("compare_runs", Path(__file__).with_name("compare_runs.py"))
-compare_runs = importlib.util.module_from_spec(_spec)  # type: ignore[arg-type]
-_spec.loader.exec_module(compare_runs)  # type: ignore[union-attr]
 
 #: what each group keeps of compare_runs.compare's result per target split and metric
 KEPT = (
