@@ -645,6 +645,7 @@ class InfoNavA2C(A2C):
             # ||G(z^f) - f(x^f_{t+1})||^2, z^f ~ p(z | x_t, a^f_t): what a random unblocked movement shows, turns included
             a_f = a_f.long()
             forecast = self.policy.mlp_extractor.forecast(out.features, a_f.clamp(min=0))  # type: ignore[operator]
+            forecast_states = self.policy.mlp_extractor.target_state(forecast_states)  # type: ignore[operator]
             forecast_loss = _masked_mean(reduce((forecast - forecast_states).pow(2)), (a_f >= 0).float())
 
         # auxiliary: is the goal visible in view k (bit k of goal_in_views), would a stop facing view k succeed (bit k

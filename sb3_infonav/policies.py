@@ -200,6 +200,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         value_init_gain: float = 0.01,
         goal_set_head: bool = False,
         pixel_mean: float | None = None,
+        state_adapter: bool = False,
         **kwargs: Any,
     ) -> None:
         if not isinstance(action_space, spaces.Discrete):
@@ -213,7 +214,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         self.encoder, self.state_dim, self.controller_arch = encoder, state_dim, tuple(controller_arch)
         self.freeze_encoder, self.thumbnail, self.fusion = freeze_encoder, thumbnail, fusion
         self.state_dropout, self.value_init_gain, self.goal_set_head = state_dropout, value_init_gain, goal_set_head
-        self.pixel_mean = pixel_mean
+        self.pixel_mean, self.state_adapter = pixel_mean, state_adapter
         features_extractor_kwargs = {
             **(features_extractor_kwargs or {}),
             "encoder": encoder,
@@ -242,6 +243,9 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
         # cross-entropy's and RMSprop follows it; the actor's gain balances the two
         if self.ortho_init and self.value_init_gain != 1.0:
             self.value_net.apply(functools.partial(self.init_weights, gain=self.value_init_gain))
+        adapter = getattr(self.mlp_extractor, "adapter", None)
+        if adapter is not None:
+            adapter.reset_residual()  # the orthogonal init above covers the whole mlp_extractor
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -257,6 +261,7 @@ class _SharedEncoderPolicy(ActorCriticPolicy):
             value_init_gain=self.value_init_gain,
             goal_set_head=self.goal_set_head,
             pixel_mean=self.pixel_mean,
+            state_adapter=self.state_adapter,
         )
         return data
 
@@ -403,6 +408,9 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         an ``encoder`` dict sets it). Centred, the class defaults fit at lr 1e-3 in under half the updates (see
         :class:`~sb3_infonav.torch_layers.SpectralConvEncoder`). Pretrained weights (``encoder_weights``) and saved
         models bring their own (0 for those saved before it was recorded)
+    :param state_adapter: a trained residual MLP over each of f's states, starting as the identity (see
+        :class:`~sb3_infonav.torch_layers.StateAdapter`): with a frozen f, a layer of the representation the loss
+        terms can shape, its input still cached
     :param features_extractor_class: the extractor holding f
     :param features_extractor_kwargs: more kwargs for it
     :param kwargs: the remaining :class:`~stable_baselines3.common.policies.ActorCriticPolicy` kwargs
@@ -467,6 +475,7 @@ class InfoNavPolicy(_SharedEncoderPolicy):
             goal_set_head=self.goal_set_head,
             controller_input=self.controller_input,
             prior_input=self.prior_input,
+            state_adapter=self.state_adapter,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
@@ -526,6 +535,8 @@ class InfoNavPolicy(_SharedEncoderPolicy):
         act_on_prior: bool = False,
     ) -> LabelledEvaluation:
         """Values, log-probabilities, logits and the imagination with the prior (see :meth:`evaluate_labelled`)."""
+        if target_state is not None:
+            target_state = self.mlp_extractor.target_state(target_state)
         imagination = self.mlp_extractor.imagine(features, oracle_actions=oracle_actions, act_on_prior=act_on_prior)
         values, log_prob, entropy, logits = self._evaluate(imagination.latent, actions)
         prior_logits = None if imagination.prior_latent is None else self.action_net(imagination.prior_latent)
@@ -600,6 +611,7 @@ class TDA3CPolicy(_SharedEncoderPolicy):
             self.fusion,
             self.state_dropout,
             self.goal_set_head,
+            self.state_adapter,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:

@@ -432,6 +432,41 @@ class StateDropout(nn.Module):
         return f"p={self.p}"
 
 
+class StateAdapter(nn.Module):
+    """A trained residual MLP over each cached state of a frozen f: ``s + W_2 ReLU(W_1 s)``, zero at the start.
+
+    With f frozen, nothing the loss terms learn reaches the representation of an image. The paper's argument for
+    its regularization is that the reconstruction and the KL shape that representation (f is trained by every
+    term); the adapter gives the terms a trained layer over f's states to shape while f's states stay cached. Its
+    last layer starts at zero, so that the adapted states start as f's own.
+
+    :param state_dim: size of a state
+    """
+
+    def __init__(self, state_dim: int) -> None:
+        super().__init__()
+        self.hidden = nn.Linear(state_dim, state_dim)
+        self.out = nn.Linear(state_dim, state_dim)
+        self.reset_residual()
+
+    def reset_residual(self) -> None:
+        """Zero the last layer, so that the adapter starts as the identity (after any init of the whole model)."""
+        nn.init.zeros_(self.out.weight)
+        nn.init.zeros_(self.out.bias)
+
+    def forward(self, states: th.Tensor) -> th.Tensor:
+        return states + self.out(F.relu(self.hidden(states)))
+
+
+def adapt_states(adapter: StateAdapter | None, views: th.Tensor, goal: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """The view states (N, n_views, state_dim) and the goal state (N, state_dim) through the adapter, in one pass."""
+    if adapter is None:
+        return views, goal
+    n, k, s = views.shape
+    adapted = adapter(th.cat([views.reshape(n * k, s), goal]))
+    return adapted[: n * k].reshape(n, k, s), adapted[n * k :]
+
+
 class ViewTargetFusion(nn.Module):
     """Fig. 6(b): each view state concatenated with the goal state, a shared MLP, the results concatenated.
 
@@ -568,6 +603,7 @@ class ImaginationModule(nn.Module):
     :param prior_input: what of x_t the conditional prior reads beside a^gt_t: ``"front"`` (the front view's state,
         Fig. 6(c)) or ``"views"`` (all four views' states: the view a turn leads to is then among its inputs, so
         p(z | x_t, a^gt_t) can be a forward model for turns, not only for the steps it must guess)
+    :param state_adapter: a trained :class:`StateAdapter` over f's states, views and goal (for a frozen f)
     """
 
     def __init__(
@@ -586,6 +622,7 @@ class ImaginationModule(nn.Module):
         goal_set_head: bool = False,
         controller_input: str = "front",
         prior_input: str = "front",
+        state_adapter: bool = False,
     ) -> None:
         super().__init__()
         if controller_input not in ("front", "views"):
@@ -601,6 +638,7 @@ class ImaginationModule(nn.Module):
         s, fused_dim = extractor.state_dim, extractor.n_views * extractor.state_dim
         self.layout = extractor.layout
         self.n_actions, self.stochastic, self.conditional_prior = n_actions, generator == "stochastic", prior == "conditional"
+        self.adapter = StateAdapter(s) if state_adapter else None
         self.state_dropout = StateDropout(state_dropout)
         self.fusion = ViewTargetFusion(s, activation_fn, fusion, goal_set_head)
         self.posterior: DiagonalGaussian | None = None
@@ -639,7 +677,7 @@ class ImaginationModule(nn.Module):
             ``InfoNavA2C(prior_ce_coef=)``)
         """
         views, goal, prev = split_features(features, self.layout)
-        views, goal = self.state_dropout(views, goal)
+        views, goal = self.state_dropout(*adapt_states(self.adapter, views, goal))
         current = self.current_state(views)
         fused = self.fusion(views, goal)
         goal_logits = goal_set_logits = None
@@ -688,9 +726,18 @@ class ImaginationModule(nn.Module):
         if self.prior is None:
             raise ValueError("forecast() needs the conditional prior p(z | x_t, a); this module has none")
         views, goal, _ = split_features(features, self.layout)
-        views, _ = self.state_dropout(views, goal)
+        views, _ = self.state_dropout(*adapt_states(self.adapter, views, goal))
         mean, log_var = self.prior_of(views, actions)
         return self.generator(mean + (0.5 * log_var).exp() * th.randn_like(mean))
+
+    def target_state(self, states: th.Tensor) -> th.Tensor:
+        """The reconstruction target of f's states of real next views: through the adapter when there is one, held
+        fixed there (the adapter learns from the target's inputs, not by moving the target toward the generated
+        state, which would also reward collapsing it)."""
+        if self.adapter is None:
+            return states
+        with th.no_grad():
+            return self.adapter(states)
 
     def current_state(self, views: th.Tensor) -> th.Tensor:
         """What the controller reads of x_t, from the view states (N, n_views, state_dim)."""
@@ -717,6 +764,7 @@ class TargetDrivenModule(nn.Module):
     :param fusion: how each view state is joined with the goal state (see :class:`ViewTargetFusion`)
     :param state_dropout: hide this share of the state dimensions of each training sample (see :class:`StateDropout`)
     :param goal_set_head: the fusion also gives the per-view goal-set logits (see :class:`ViewTargetFusion`)
+    :param state_adapter: a trained :class:`StateAdapter` over f's states, views and goal (for a frozen f)
     """
 
     def __init__(
@@ -727,10 +775,12 @@ class TargetDrivenModule(nn.Module):
         fusion: str = "concat",
         state_dropout: float = 0.0,
         goal_set_head: bool = False,
+        state_adapter: bool = False,
     ) -> None:
         super().__init__()
         s = extractor.state_dim
         self.layout = extractor.layout
+        self.adapter = StateAdapter(s) if state_adapter else None
         self.state_dropout = StateDropout(state_dropout)
         self.fusion = ViewTargetFusion(s, activation_fn, fusion, goal_set_head)
         self.joint = mlp(extractor.n_views * s, [2 * s, s], activation_fn)
@@ -743,7 +793,7 @@ class TargetDrivenModule(nn.Module):
     def forward_labelled(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
         """The latent, the per-view goal-visibility logits and the per-view goal-set logits (None without the head)."""
         views, goal, prev = split_features(features, self.layout)
-        views, goal = self.state_dropout(views, goal)
+        views, goal = self.state_dropout(*adapt_states(self.adapter, views, goal))
         fused = self.fusion(views, goal)
         latent = self.controller(views[:, 0], self.joint(fused), prev)
         return latent, self.fusion.goal_logits(fused), self.fusion.goal_set_logits(fused)
