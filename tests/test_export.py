@@ -56,7 +56,14 @@ def same_actions(model: InfoNavA2C, policy, steps: int = 25) -> None:
         obs, *_ = env.step(s_model)
 
 
-@pytest.mark.parametrize("policy, kwargs", [("MultiInputPolicy", dict(freeze_encoder=True)), ("TDA3CPolicy", {})])
+@pytest.mark.parametrize(
+    "policy, kwargs",
+    [
+        ("MultiInputPolicy", dict(freeze_encoder=True)),
+        ("MultiInputPolicy", dict(freeze_encoder=True, state_adapter=True)),
+        ("TDA3CPolicy", {}),
+    ],
+)
 def test_an_exported_policy_acts_as_the_model(tmp_path, policy, kwargs):
     model = trained_model(policy, **kwargs)
     if kwargs.get("freeze_encoder"):
