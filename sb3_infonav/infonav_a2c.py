@@ -149,7 +149,8 @@ class InfoNavA2C(A2C):
     :param loss_reduction: ``"mean"`` or ``"sum"`` over the dimensions of the reconstruction and KL terms (see the
         module docstring)
     :param grad_share_interval: every this many updates, log each weighted term's share of the gradient norm on
-        f (``train/grad_share_*``; one extra backward pass per term); 0 never
+        f (``train/grad_share_*``; one extra backward pass per term), or with f frozen on the state adapter over its
+        states (``policy_kwargs=dict(state_adapter=True)``); 0 never
     :param encoder_weights: pretrained weights of f (a :func:`~sb3_infonav.pretrain.save_encoder` file or a
         :class:`~sb3_infonav.pretrain.PretrainedEncoder`), loaded once at construction; with
         ``policy_kwargs=dict(freeze_encoder=True)`` f then stays fixed and encodes each distinct image once
@@ -746,8 +747,13 @@ class InfoNavA2C(A2C):
         raise NonFiniteLossError(term, value, self.num_timesteps, self._n_updates, checkpoint)
 
     def _log_grad_shares(self, weighted: dict[str, th.Tensor]) -> None:
-        """Each weighted term's gradient norm on f as a share of their sum, so that a swamped term is visible."""
+        """Each weighted term's gradient norm on f as a share of their sum, so that a swamped term is visible; with f
+        frozen, on the state adapter over its states (``train/grad_norm_adapter_*``), if the policy has one."""
         params = [p for p in self.policy.features_extractor.parameters() if p.requires_grad]
+        where = "f"
+        adapter = getattr(self.policy.mlp_extractor, "adapter", None)
+        if not params and adapter is not None:
+            params, where = list(adapter.parameters()), "adapter"
         if not params:  # a frozen f takes no gradient
             return
         norms = {}
@@ -759,7 +765,7 @@ class InfoNavA2C(A2C):
         total = sum(norms.values()) or 1.0
         for name, norm in norms.items():
             self.logger.record(f"train/grad_share_{name.removesuffix('_loss')}", norm / total)
-            self.logger.record(f"train/grad_norm_f_{name.removesuffix('_loss')}", norm)
+            self.logger.record(f"train/grad_norm_{where}_{name.removesuffix('_loss')}", norm)
 
     def train(self) -> None:
         """One gradient step on the rollout (see :meth:`gradient_step`)."""

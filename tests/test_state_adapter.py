@@ -4,6 +4,7 @@ import pytest
 import torch as th
 from cue_env import SMALL_POLICY, SMALL_TDA3C, CueEnv
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
 
 from sb3_infonav import InfoNavA2C
 from sb3_infonav.torch_layers import StateAdapter, adapt_states
@@ -62,3 +63,15 @@ def test_the_reconstruction_shapes_the_adapter_through_its_inputs_not_its_target
     policy.zero_grad()
     recon.backward()
     assert adapter.hidden.weight.grad is not None and adapter.hidden.weight.grad.abs().sum() > 0
+
+
+def test_with_f_frozen_the_gradient_shares_are_taken_on_the_adapter():
+    model = make_model(grad_share_interval=1)
+    model.set_logger(configure(None, []))
+    logged = {}
+    record = model.logger.record
+    model.logger.record = lambda key, value, *a, **k: (logged.__setitem__(key, value), record(key, value, *a, **k))
+    model.learn(16)
+    shares = {k: v for k, v in logged.items() if k.startswith("train/grad_share_")}
+    assert {"train/grad_share_ce", "train/grad_share_recon", "train/grad_share_kl"} <= set(shares)
+    assert abs(sum(shares.values()) - 1.0) < 1e-6 and "train/grad_norm_adapter_recon" in logged
