@@ -3,7 +3,8 @@
 # beta 0.01 and gamma 1e-4: on a state of 448 numbers, the mean's beta times 448. At the means, the reconstruction
 # gives 0.03% of the adapter's gradient norm and the KL nothing (a 50k-step model of default_houses8_adapter.yml,
 # 1,200 steps of grad_share_interval=1), so the adapter learns from the same terms as TD-A3C(BC)'s; summed, 6.0%
-# and 0.4% (the same measure on this config's 50k-step model; the cross-entropy 39%, the value 43%, visibility 11%). TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S" ours8as=benchmarks/ab/default_houses8_adapter_sum.yml
+# and 0.4% (the same measure on this config's 50k-step model; the cross-entropy 39%, the value 43%, visibility 11%).
+#   TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S" ours8as=benchmarks/ab/default_houses8_adapter_sum.yml
 InfoNav/SynthHouse-v0:
   # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
   # - f is pretrained on the objects visible in each view of the training houses and on each visible class's
