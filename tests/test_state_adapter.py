@@ -1,5 +1,8 @@
 """The state adapter (policy_kwargs state_adapter=True): a trained layer over a frozen f's cached states."""
 
+import importlib.util
+from pathlib import Path
+
 import pytest
 import torch as th
 from cue_env import SMALL_POLICY, SMALL_TDA3C, CueEnv
@@ -75,3 +78,21 @@ def test_with_f_frozen_the_gradient_shares_are_taken_on_the_adapter():
     shares = {k: v for k, v in logged.items() if k.startswith("train/grad_share_")}
     assert {"train/grad_share_ce", "train/grad_share_recon", "train/grad_share_kl"} <= set(shares)
     assert abs(sum(shares.values()) - 1.0) < 1e-6 and "train/grad_norm_adapter_recon" in logged
+
+
+def test_the_grad_shares_benchmark_averages_the_logged_shares_on_the_adapter():
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "grad_shares.py"
+    spec = importlib.util.spec_from_file_location("grad_shares", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    grad_shares = module.grad_shares
+
+    shares = grad_shares(make_model(), 32)
+    assert abs(sum(v for k, v in shares.items() if k.startswith("train/grad_share_")) - 1.0) < 1e-6
+    assert shares["train/grad_norm_adapter_ce"] > 0
+    frozen = InfoNavA2C(
+        "MultiInputPolicy", make_vec_env(CueEnv, n_envs=2, seed=0), n_steps=8, device="cpu",
+        policy_kwargs={**SMALL_POLICY, "freeze_encoder": True},
+    )  # fmt: skip
+    with pytest.raises(ValueError, match="neither a trained f nor a state adapter"):
+        grad_shares(frozen, 16)
