@@ -2,24 +2,7 @@
 # the paper's Ours-NoGen row (a deterministic generator: no latent z, no KL), on the same f a seed as ours8 and td8.
 #   TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S" ours8nogen=benchmarks/ab/default_houses8_nogen.yml
 InfoNav/SynthHouse-v0:
-  # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
-  # - f is pretrained on the objects visible in each view of the training houses and on each visible class's
-  #   distance and bearing (16 epochs, about 3 min), then frozen with its state of every image cached: an update
-  #   becomes MLP-only, several times faster on a CPU, and f's features carry object identity from the start
-  #   (val SR 2% -> 16-20% at 50-75k steps; 16 epochs with the geometry term against 8 without: test SR
-  #   12.8 -> 14.4 known, 8.0 -> 11.9 novel over 3 seeds);
-  # - labelled transitions are replayed: 4 more steps of the supervised terms per rollout, on 256 of the last
-  #   30,000 transitions (f's cached states; their oracle labels hold off-policy). Training-house SR 0.14 -> 0.5;
-  # - an auxiliary term (visibility_coef) asks, for each view fused with the target, whether the goal is visible;
-  # - Adam lr 5e-4 instead of RMSprop 1e-4, narrower layers (256/128/256-128 instead of 512/512/1024-512-256);
-  # - the cross-entropy is to the set of shortest actions (ce_target), the terms are per-dimension means;
-  # - each state is f(x) with the image average-pooled to 8x8 appended (thumbnail), and each view meets the
-  #   target as [v, g, v*g, |v-g|] (fusion="match"): whether a view is the target's then reads their difference,
-  #   which carries over to unseen houses (stop-probe val AUC 0.79 -> 0.86; test SR in docs/RESULTS.md);
-  # - state_dropout=0.4: in each training sample two fifths of the state dimensions are hidden, one mask for the
-  #   views and the goal, against the over-fitting of the 32 training houses (test SR in docs/RESULTS.md);
-  # - 250k steps, the budget of the runs that measured it (without dropout, validation SR plateaued after about
-  #   250k while training-house SR kept rising); best_model.zip is taken by validation SR.
+  # As default_houses8.yml (the CPU default on 32 houses), except: policy_kwargs generator='deterministic' (no latent, no KL).
   n_envs: 6
   env_kwargs:
     train_houses: 8
