@@ -1,0 +1,35 @@
+# TD-A3C as shipped (zoo_configs/td_a3c.yml: TDA3CPolicy, the policy gradient only, no oracle labels) on the dataset's
+# own 8 training houses a category (32 houses instead of 160; val and test houses and task lists unchanged), on the
+# same f a seed as ours8 and td8: the paper's TD-A3C row against TD-A3C(BC) and Ours.
+#   TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S" tdrl8=benchmarks/ab/td_a3c_houses8.yml
+InfoNav/SynthHouse-v0:
+  # As zoo_configs/td_a3c.yml, except: env_kwargs train_houses 8.
+  n_envs: 6
+  env_kwargs:
+    train_houses: 8
+  n_timesteps: !!float 250000
+  policy: TDA3CPolicy
+  n_steps: 10
+  learning_rate: 0.0005
+  use_rms_prop: false
+  gamma: 0.99
+  gae_lambda: 1.0
+  max_grad_norm: 0.5
+  ce_coef: 0.0
+  recon_coef: 0.0
+  kl_coef: 0.0
+  vf_coef: 0.5
+  pg_coef: 1.0
+  ent_coef: 0.01
+  visibility_coef: 0.0
+  replay_size: 0
+  replay_steps: 0
+  replay_batch_size: 256
+  policy_kwargs: "dict(state_dim=256, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion='match', state_dropout=0.4, value_init_gain=1.0)"
+  pretrain_encoder:
+    epochs: 16
+    geometry_coef: 1.0
+  callback:
+    - sb3_infonav.callbacks.SceneCurriculum:
+        categories: [kitchen, living_room, bedroom, bathroom]
+        stage_timesteps: 50000
