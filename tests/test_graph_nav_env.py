@@ -149,6 +149,16 @@ def test_reward_constants_are_kwargs(scene):
     assert env.step(STOP)[1] == -5.0
 
 
+def test_a_wrong_stop_penalty_holds_for_the_first_action_too(env, scene):
+    # under Eq. 1 a first-action stop is rewarded like any first action; a set penalty must not leave that way out
+    task = all_tasks(env)[0]
+    for wrong_stop, expected in ((None, -0.01), (-5.0, -5.0)):
+        env = GraphNavEnv([scene], goal_classes=GOALS, reward_wrong_stop=wrong_stop)
+        env.reset(options={"task": task})
+        _, r, term, _, info = env.step(STOP)
+        assert term and not info["is_success"] and r == pytest.approx(expected)
+
+
 def test_collision_leaves_the_agent_in_place(env):
     task, blocked = find_blocked(env)
     obs0, _ = env.reset(options={"task": task})

@@ -106,7 +106,8 @@ class GraphNavEnv(gym.Env):
     :param reward_success: reward of a successful stop
     :param reward_collision: reward of a move into an obstacle (the agent stays)
     :param reward_step: constant added to the geodesic progress in the remaining case
-    :param reward_wrong_stop: reward of a stop outside the goal set; None follows Eq. 1 (the last case)
+    :param reward_wrong_stop: reward of a stop outside the goal set, the first action's too (-5 in the authors' code);
+        None follows Eq. 1 (the first case for the first action, the last case after it)
     :param prev_collision: prev_action also tells whether the previous move hit an obstacle (``COLLIDED + a``, so
         ``Discrete(15)`` instead of ``Discrete(8)``), as a bump sensor or AI2-THOR's ``lastActionSuccess`` would:
         a reactive agent cannot otherwise tell a blocked move from a free one whose view looks alike
@@ -458,15 +459,16 @@ class GraphNavEnv(gym.Env):
             else:
                 self._state = nxt
         geo = self._geodesic[rt.location[self._state]]
-        # Eq. 1, its cases in its order
-        if self._t == 0:
+        # Eq. 1, its cases in its order; a wrong-stop penalty, when set, comes first: under Eq. 1's t = 0 case a stop
+        # as the first action would escape it, and the policy gradient learns exactly that stop
+        if a == STOP and not success and self.reward_wrong_stop is not None:
+            reward = float(self.reward_wrong_stop)
+        elif self._t == 0:
             reward = self.reward_first_step
         elif success:
             reward = self.reward_success
         elif collided:
             reward = self.reward_collision
-        elif a == STOP and self.reward_wrong_stop is not None:
-            reward = float(self.reward_wrong_stop)
         else:
             reward = self._geo - geo + self.reward_step if geo != np.inf else self.reward_step
         self._geo = geo
