@@ -1,0 +1,31 @@
+env: InfoNav/SynthHouse-v0
+algo: recurrent_ppo
+config_file: benchmarks/ab/gated_lstm_a3c_houses8_wrongstop.yml
+seed: 0
+device: auto
+n_timesteps: 250000
+n_envs: 6
+vec_env: dummy
+eval_freq: 50000
+eval_episodes: null
+eval_train_episodes: 50
+checkpoint_freq: 50000
+keep_replay: false
+encoder_file: null
+hyperparams:
+  n_envs: 6
+  env_kwargs:
+    train_houses: 8
+    reward_wrong_stop: -5.0
+  n_timesteps: 250000.0
+  policy: MultiInputLstmPolicy
+  n_steps: 10
+  batch_size: 60
+  n_epochs: 1
+  learning_rate: 0.0001
+  gamma: 0.99
+  gae_lambda: 1.0
+  max_grad_norm: 0.5
+  ent_coef: 0.01
+  vf_coef: 0.5
+  policy_kwargs: dict(lstm_hidden_size=256)
