@@ -1,5 +1,6 @@
-# Gated-LSTM-A3C on 32 houses (benchmarks/ab/gated_lstm_a3c_houses8.yml) with the wrong-stop penalty of the
-# authors' code: a stop outside the goal set is rewarded -5 (env_kwargs reward_wrong_stop) instead of Eq. 1's last case.
+# Gated-LSTM-A3C on 32 houses (benchmarks/ab/gated_lstm_a3c_houses8.yml) with the wrong-stop penalty of the authors'
+# code: a stop outside the goal set is rewarded -5 (env_kwargs reward_wrong_stop), the first action's too, instead of
+# Eq. 1's reward for it.
 #   sb3-infonav train --algo recurrent_ppo --config benchmarks/ab/gated_lstm_a3c_houses8_wrongstop.yml --seed S --out DIR
 InfoNav/SynthHouse-v0:
   # As zoo_configs/gated_lstm_a3c.yml, except: env_kwargs train_houses 8 and reward_wrong_stop -5.

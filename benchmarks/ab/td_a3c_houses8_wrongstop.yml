@@ -1,6 +1,7 @@
 # TD-A3C on 32 houses (benchmarks/ab/td_a3c_houses8.yml) with the wrong-stop penalty of the authors' code: a stop
-# outside the goal set is rewarded -5 (env_kwargs reward_wrong_stop) instead of Eq. 1's last case. Under Eq. 1 the
-# policy gradient alone learns to stop at once (98% of the test episodes end in a wrong stop at step 2.3).
+# outside the goal set is rewarded -5 (env_kwargs reward_wrong_stop), the first action's too, instead of Eq. 1's reward
+# for it. Under Eq. 1 the policy gradient alone learns to stop at once (98% of the test episodes end in a wrong stop at
+# step 2.3).
 #   TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S" tdrl8ws=benchmarks/ab/td_a3c_houses8_wrongstop.yml
 InfoNav/SynthHouse-v0:
   # As zoo_configs/td_a3c.yml, except: env_kwargs train_houses 8 and reward_wrong_stop -5.
