@@ -18,6 +18,7 @@ _LAZY = {
     "InfoNavA2C": "sb3_infonav.infonav_a2c",
     "InfoNavPolicy": "sb3_infonav.policies",
     "TDA3CPolicy": "sb3_infonav.policies",
+    "GatedLSTMPolicy": "sb3_infonav.policies",
     "export_policy": "sb3_infonav.export",
     "load_policy": "sb3_infonav.export",
 }
@@ -36,6 +37,7 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
+    "GatedLSTMPolicy",
     "GraphNavEnv",
     "InfoNavA2C",
     "InfoNavPolicy",

@@ -30,6 +30,7 @@ class InfoNavRolloutBufferSamples(NamedTuple):
     features: th.Tensor | None = None  # the extractor's features of the observations, where the buffer keeps them
     forecast_actions: th.Tensor | None = None  # a random unblocked movement a^f_t, long, -1 where the env gives none
     forecast_next_views: th.Tensor | None = None  # the view a^f_t leads to, uint8, laid out like view_0
+    episode_starts: th.Tensor | None = None  # 1 where the step starts an episode (float), in the batches of get_in_order
 
 
 class InfoNavRolloutBuffer(DictRolloutBuffer):
@@ -151,6 +152,21 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
         )
 
     def get(self, batch_size: int | None = None) -> Generator[InfoNavRolloutBufferSamples, None, None]:  # type: ignore[override]
+        self._flatten_labels()
+        yield from super().get(batch_size)  # type: ignore[misc]
+
+    def get_in_order(self) -> InfoNavRolloutBufferSamples:
+        """The whole rollout as one batch, env by env and in time within an env (``get`` shuffles), with
+        ``episode_starts``: the sequences a recurrent policy is trained on."""
+        self._flatten_labels()
+        batches = super().get(1)  # the base generator flattens its arrays on its first step; its batch is not used
+        next(batches)
+        batches.close()
+        n = self.buffer_size * self.n_envs
+        starts = self.episode_starts.swapaxes(0, 1).reshape(n).astype(np.float32)
+        return self._get_samples(np.arange(n))._replace(episode_starts=self.to_torch(starts))
+
+    def _flatten_labels(self) -> None:
         if not self.generator_ready:  # the base generator flattens its own arrays on its first step
             self.oracle_actions = self.swap_and_flatten(self.oracle_actions)
             self.oracle_shortest_actions = self.swap_and_flatten(self.oracle_shortest_actions)
@@ -162,7 +178,6 @@ class InfoNavRolloutBuffer(DictRolloutBuffer):
             if self.forecast_actions is not None:
                 self.forecast_actions = self.swap_and_flatten(self.forecast_actions)
                 self.forecast_next_views = self.swap_and_flatten(self.forecast_next_views)  # type: ignore[arg-type]
-        yield from super().get(batch_size)  # type: ignore[misc]
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> InfoNavRolloutBufferSamples:  # type: ignore[override]
         return InfoNavRolloutBufferSamples(

@@ -240,7 +240,7 @@ class ModelPolicy(EvalPolicy):
                 continue
             if deterministic:
                 raise ValueError(f"{name} applies to sampled actions; it has no meaning with deterministic=True")
-            if getattr(model.policy, "lstm_actor", None) is not None:
+            if getattr(model.policy, "lstm_actor", None) is not None or getattr(model.policy, "recurrent", False):
                 raise ValueError(f"{name} needs a feed-forward policy; a recurrent one keeps its state in predict()")
         self._state: Any = None
         self._rng_states: dict[int, Any] = {}

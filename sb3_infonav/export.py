@@ -25,13 +25,17 @@ import torch as th
 from gymnasium import spaces
 from torch import nn
 
-from sb3_infonav.policies import InfoNavPolicy, TDA3CPolicy
+from sb3_infonav.policies import GatedLSTMPolicy, InfoNavPolicy, TDA3CPolicy
 from sb3_infonav.torch_layers import InfoNavExtractor
 
 EXPORT_FORMAT = 1
 WEIGHTS, CONFIG = "policy.pt", "config.json"
 #: the policy classes an exported config may name (the loader builds nothing else)
-EXPORTABLE: dict[str, type[InfoNavPolicy] | type[TDA3CPolicy]] = {"InfoNavPolicy": InfoNavPolicy, "TDA3CPolicy": TDA3CPolicy}
+EXPORTABLE: dict[str, type[InfoNavPolicy] | type[TDA3CPolicy] | type[GatedLSTMPolicy]] = {
+    "InfoNavPolicy": InfoNavPolicy,
+    "TDA3CPolicy": TDA3CPolicy,
+    "GatedLSTMPolicy": GatedLSTMPolicy,
+}
 # constructor parameters that matter only for training (the optimizer) or that the loader sets itself
 _NOT_EXPORTED = ("observation_space", "action_space", "lr_schedule", "optimizer_class", "optimizer_kwargs")
 
@@ -144,7 +148,9 @@ def export_policy(model: Any, out: str | os.PathLike[str]) -> Path:
     return out
 
 
-def load_policy(path: str | os.PathLike[str], device: th.device | str = "cpu") -> InfoNavPolicy | TDA3CPolicy:
+def load_policy(
+    path: str | os.PathLike[str], device: th.device | str = "cpu"
+) -> InfoNavPolicy | TDA3CPolicy | GatedLSTMPolicy:
     """Rebuild an exported policy; nothing is unpickled (``torch.load(weights_only=True)``, JSON).
 
     :param path: the directory written by :func:`export_policy` / ``sb3-infonav export``

@@ -51,19 +51,26 @@ from sb3_infonav.buffers import (
     LabelledReplay,
     LabelledReplaySamples,
 )
-from sb3_infonav.policies import ABLATIONS, InfoNavPolicy, LabelledEvaluation, MultiInputPolicy, TDA3CPolicy
+from sb3_infonav.policies import (
+    ABLATIONS,
+    GatedLSTMPolicy,
+    InfoNavPolicy,
+    LabelledEvaluation,
+    MultiInputPolicy,
+    TDA3CPolicy,
+)
 from sb3_infonav.torch_layers import gaussian_kl
 from sb3_infonav.validation import SAVE_FORMAT, NonFiniteLossError, check_model_file, read_model_file
 
 SelfInfoNavA2C = TypeVar("SelfInfoNavA2C", bound="InfoNavA2C")
 
-# The Table I rows as InfoNavA2C kwargs (loss weights, policy, policy kwargs). Gated-LSTM-A3C(BC) is a recurrent
-# policy (sb3-contrib) and Random needs no model; neither is a configuration of this class.
+# The Table I rows as InfoNavA2C kwargs (loss weights, policy, policy kwargs); Random needs no model.
 TABLE_I: dict[str, dict[str, Any]] = {
     **{row: {"policy": "MultiInputPolicy", "policy_kwargs": kwargs} for row, kwargs in ABLATIONS.items()},
     "Ours-NoVal": {"policy": "MultiInputPolicy", "vf_coef": 0.0},
     "TD-A3C": {"policy": "TDA3CPolicy", "ce_coef": 0.0, "recon_coef": 0.0, "kl_coef": 0.0, "pg_coef": 1.0, "ent_coef": 0.01},
     "TD-A3C(BC)": {"policy": "TDA3CPolicy", "ce_coef": 1.0, "recon_coef": 0.0, "kl_coef": 0.0, "pg_coef": 0.0},
+    "Gated-LSTM-A3C(BC)": {"policy": "GatedLSTMPolicy", "ce_coef": 1.0, "recon_coef": 0.0, "kl_coef": 0.0, "pg_coef": 0.0},
 }
 
 
@@ -188,6 +195,7 @@ class InfoNavA2C(A2C):
         "MultiInputPolicy": MultiInputPolicy,
         "InfoNavPolicy": InfoNavPolicy,
         "TDA3CPolicy": TDA3CPolicy,
+        "GatedLSTMPolicy": GatedLSTMPolicy,
     }
     policy: InfoNavPolicy | TDA3CPolicy  # type: ignore[assignment]
     rollout_buffer: InfoNavRolloutBuffer
@@ -346,7 +354,16 @@ class InfoNavA2C(A2C):
     def _excluded_save_params(self) -> list[str]:
         # the replay is saved on its own (save_replay_buffer); a loaded model without it starts with an empty replay,
         # and replays once it holds replay_batch_size transitions again
-        return [*super()._excluded_save_params(), "nonfinite_checkpoint_dir", "replay", "ema_policy", "_ema_pairs"]
+        # a recurrent policy's states belong to the episodes under way: a loaded model starts new ones
+        return [
+            *super()._excluded_save_params(),
+            "nonfinite_checkpoint_dir",
+            "replay",
+            "ema_policy",
+            "_ema_pairs",
+            "_lstm_state",
+            "_rollout_state",
+        ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, tensors = super()._get_torch_save_params()
@@ -387,6 +404,11 @@ class InfoNavA2C(A2C):
         averaged, trained = self._ema_pairs
         with th.no_grad():
             th._foreach_lerp_(averaged, trained, 1.0 - self.ema_decay)
+
+    @property
+    def recurrent(self) -> bool:
+        """Whether the policy keeps a state through an episode (:class:`~sb3_infonav.policies.GatedLSTMPolicy`)."""
+        return bool(getattr(self.policy, "recurrent", False))
 
     @property
     def needs_oracle_labels(self) -> bool:
@@ -435,6 +457,14 @@ class InfoNavA2C(A2C):
                 f"forecast_coef={self.forecast_coef} trains the conditional prior p(z | x_t, a) as a forward model, which "
                 f"{type(self.policy).__name__} has not: use InfoNavPolicy with prior='conditional', or set forecast_coef=0"
             )
+        self._lstm_state: tuple[th.Tensor, th.Tensor] | None = None  # each env's state after its last step
+        self._rollout_state: tuple[th.Tensor, th.Tensor] | None = None  # ... at the current rollout's start
+        if self.recurrent and self.replay_steps:
+            raise ValueError(
+                f"replay_steps={self.replay_steps} replays single transitions, and {type(self.policy).__name__} is "
+                "recurrent: a replayed transition has no state to act from (it is trained on whole rollouts from the "
+                "state they started in); set replay_steps=0"
+            )
         if self.replay_steps:
             extractor = self.policy.features_extractor
             if not getattr(extractor, "frozen", False):
@@ -469,6 +499,11 @@ class InfoNavA2C(A2C):
         n_steps = 0
         rollout_buffer.reset()
         keep_features = rollout_buffer.features is not None
+        recurrent = self.recurrent
+        if recurrent:  # the state each env starts the rollout in, from which train() unrolls it
+            if self._lstm_state is None or self._lstm_state[0].shape[0] != env.num_envs:
+                self._lstm_state = self.policy.initial_state(env.num_envs)  # type: ignore[operator]
+            self._rollout_state = (self._lstm_state[0].clone(), self._lstm_state[1].clone())
         callback.on_rollout_start()
 
         # one autocast context for the whole rollout: the parameters do not change within it, and autocast keeps their
@@ -477,8 +512,12 @@ class InfoNavA2C(A2C):
             while n_steps < n_rollout_steps:
                 with th.no_grad():
                     obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
-                    features = self.policy.extract_features(obs_tensor) if keep_features else None  # type: ignore[arg-type]
-                    if features is None:
+                    features = self.policy.extract_features(obs_tensor) if keep_features or recurrent else None  # type: ignore[arg-type]
+                    if recurrent:
+                        starts = th.as_tensor(self._last_episode_starts, dtype=th.float32, device=self.device)
+                        actions, values, log_probs, state = self.policy.act_recurrent(features, self._lstm_state, starts)  # type: ignore[operator]
+                        self._lstm_state = (state[0].float(), state[1].float())
+                    elif features is None:
                         actions, values, log_probs = self.policy(obs_tensor)
                     else:  # what policy(obs_tensor) computes, keeping the features for the training pass
                         actions, values, log_probs = self.policy.act_on_features(features)  # type: ignore[operator]
@@ -511,7 +550,7 @@ class InfoNavA2C(A2C):
                     ):
                         terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
                         with th.no_grad():
-                            terminal_value = self.policy.predict_values(terminal_obs)[0].float()  # type: ignore[arg-type]
+                            terminal_value = self._predict_values(terminal_obs, idx)[0].float()  # type: ignore[arg-type]
                         rewards[idx] += self.gamma * terminal_value
 
                 # the infos of step(a_t) label s_t, i.e. self._last_obs (GraphNavEnv: "the label belongs to the state
@@ -524,18 +563,30 @@ class InfoNavA2C(A2C):
                     values,
                     log_probs,
                     infos=infos,
-                    features=features,
+                    features=features if keep_features else None,
                 )
                 self._last_obs = new_obs  # type: ignore[assignment]
                 self._last_episode_starts = dones
 
             with th.no_grad():
-                values = self.policy.predict_values(obs_as_tensor(new_obs, self.device)).float()  # type: ignore[arg-type]
+                values = self._predict_values(obs_as_tensor(new_obs, self.device)).float()  # type: ignore[arg-type]
 
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
         callback.update_locals(locals())
         callback.on_rollout_end()
         return True
+
+    def _predict_values(self, obs: Any, env_index: int | None = None) -> th.Tensor:
+        """v of observations; a recurrent policy steps on from the state of each env (of ``env_index`` alone if given)
+        after its last step, without keeping the step."""
+        if not self.recurrent:
+            return self.policy.predict_values(obs)
+        assert self._lstm_state is not None
+        h, c = self._lstm_state
+        if env_index is not None:
+            h, c = h[env_index : env_index + 1], c[env_index : env_index + 1]
+        starts = h.new_zeros(h.shape[0])  # the observation continues the episode of that state
+        return self.policy.value_recurrent(self.policy.extract_features(obs), (h, c), starts)  # type: ignore[operator]
 
     @staticmethod
     def _check_oracle_labels(env: VecEnv, infos: list[dict[str, Any]], forecast: bool = False) -> None:
@@ -564,15 +615,21 @@ class InfoNavA2C(A2C):
         actions = batch.actions.long().flatten()
         a_gt = batch.oracle_actions.long()
         with self._autocast():
-            out = self.policy.evaluate_labelled(
-                batch.observations,
-                actions,
-                a_gt,
-                batch.oracle_next_views if self.recon_coef else None,
-                detach_target=self.detach_recon_target,
-                features=batch.features,
-                act_on_prior=bool(self.prior_ce_coef),
-            )
+            if self.recurrent:  # the rollout in order, unrolled from each env's state at its start
+                assert self._rollout_state is not None and batch.episode_starts is not None
+                out = self.policy.evaluate_sequences(  # type: ignore[operator]
+                    batch.observations, actions, batch.episode_starts, self._rollout_state, features=batch.features
+                )
+            else:
+                out = self.policy.evaluate_labelled(
+                    batch.observations,
+                    actions,
+                    a_gt,
+                    batch.oracle_next_views if self.recon_coef else None,
+                    detach_target=self.detach_recon_target,
+                    features=batch.features,
+                    act_on_prior=bool(self.prior_ce_coef),
+                )
         out = out.float() if self.autocast else out
         values = out.values.flatten()
         supervised = self.supervised_terms(out, batch, self._forecast_states(batch.forecast_next_views))
@@ -772,7 +829,8 @@ class InfoNavA2C(A2C):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
 
-        for batch in self.rollout_buffer.get(batch_size=None):
+        batches = [self.rollout_buffer.get_in_order()] if self.recurrent else self.rollout_buffer.get(batch_size=None)
+        for batch in batches:
             terms, loss = self.gradient_step(batch)
         if self.replay is not None:
             self._replay(batch)

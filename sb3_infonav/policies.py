@@ -1,4 +1,5 @@
-"""Policies: the regularized navigation model (:class:`InfoNavPolicy`) and the TD-A3C baseline (:class:`TDA3CPolicy`).
+"""Policies: the regularized navigation model (:class:`InfoNavPolicy`), the TD-A3C baseline (:class:`TDA3CPolicy`) and
+the recurrent Gated-LSTM-A3C baseline (:class:`GatedLSTMPolicy`).
 
 Both are SB3 ``ActorCriticPolicy`` subclasses over the same encoder f (:class:`~sb3_infonav.torch_layers.InfoNavExtractor`),
 so plain SB3 algorithms can train them too. Besides SB3's interface each has :meth:`evaluate_labelled`, the one
@@ -26,7 +27,13 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_infonav.scenes.scene_graph import STOP
-from sb3_infonav.torch_layers import Imagination, ImaginationModule, InfoNavExtractor, TargetDrivenModule
+from sb3_infonav.torch_layers import (
+    GatedAttentionLSTM,
+    Imagination,
+    ImaginationModule,
+    InfoNavExtractor,
+    TargetDrivenModule,
+)
 from sb3_infonav.validation import check_move_temperature, check_observation, check_stop_threshold
 
 # policy kwargs of the Table I rows that change the network (the others change loss weights, see infonav_a2c.TABLE_I)
@@ -636,6 +643,163 @@ class TDA3CPolicy(_SharedEncoderPolicy):
         unused, and so is ``act_on_prior``; the cross-entropy reads the logits)."""
         latent, goal_logits, goal_set_logits = self.mlp_extractor.forward_labelled(features)
         return LabelledEvaluation(*self._evaluate(latent, actions), goal_logits=goal_logits, goal_set_logits=goal_set_logits)
+
+
+class GatedLSTMPolicy(_SharedEncoderPolicy):
+    """The Gated-LSTM-A3C(BC) baseline (Wu et al. 2018 as adapted in the paper): the same f and previous action as
+    :class:`TDA3CPolicy`, each view gated by the goal, and an LSTM as memory (:class:`GatedAttentionLSTM`).
+
+    A recurrent policy: :class:`~sb3_infonav.infonav_a2c.InfoNavA2C` carries each env's state through its rollouts and
+    trains on whole rollouts from the state they started in (truncated backpropagation through time over ``n_steps``),
+    and ``predict(obs, state, episode_start)`` takes and returns the state as sb3-contrib's recurrent policies do, a
+    tuple (h, c) of (1, n_envs, lstm_hidden_size) arrays. SB3's feed-forward passes (``forward``,
+    ``evaluate_actions``, ``predict_values``) raise: they carry no state.
+
+    :param observation_space: GraphNavEnv's Dict space (images channel-first)
+    :param action_space: Discrete(7)
+    :param lr_schedule: learning rate schedule
+    :param encoder: f, as for :class:`InfoNavPolicy`
+    :param state_dim: size of the states
+    :param controller_arch: hidden widths of the MLP between the gated views and the LSTM
+    :param lstm_hidden_size: size of the LSTM's state
+    :param n_views: views read (4)
+    :param activation_fn: activation of the MLP
+    :param features_extractor_class: the extractor holding f
+    :param features_extractor_kwargs: more kwargs for it
+    :param kwargs: the remaining ActorCriticPolicy kwargs (``fusion``, ``goal_set_head`` and ``state_adapter`` are
+        TD-A3C's and not taken)
+    """
+
+    mlp_extractor: GatedAttentionLSTM
+    recurrent = True
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        encoder: str | Mapping[str, Any] = "light",
+        state_dim: int = 512,
+        controller_arch: Sequence[int] = (256,),
+        lstm_hidden_size: int = 256,
+        n_views: int = 4,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[InfoNavExtractor] = InfoNavExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        for key in ("fusion", "goal_set_head", "state_adapter"):
+            if key in kwargs:
+                raise ValueError(f"GatedLSTMPolicy takes no {key!r}: it gates each view by the goal and has no {key} option")
+        self.n_views, self.lstm_hidden_size = n_views, int(lstm_hidden_size)
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            n_views=n_views,
+            encoder=encoder,
+            state_dim=state_dim,
+            controller_arch=controller_arch,
+            activation_fn=activation_fn,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            **kwargs,
+        )
+
+    def _build_mlp_extractor(self) -> None:
+        self.mlp_extractor = GatedAttentionLSTM(
+            self.features_extractor, self.controller_arch, self.lstm_hidden_size, self.activation_fn, self.state_dropout
+        )
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        for key in ("fusion", "goal_set_head", "state_adapter"):
+            data.pop(key)
+        data.update(n_views=self.n_views, lstm_hidden_size=self.lstm_hidden_size)
+        return data
+
+    def initial_state(self, n_envs: int) -> tuple[th.Tensor, th.Tensor]:
+        """The state (h, c) before an episode's first step, each (n_envs, lstm_hidden_size)."""
+        return tuple(th.zeros(n_envs, self.lstm_hidden_size, device=self.device) for _ in range(2))  # type: ignore[return-value]
+
+    def act_recurrent(
+        self,
+        features: th.Tensor,
+        state: tuple[th.Tensor, th.Tensor],
+        episode_starts: th.Tensor,
+        deterministic: bool = False,
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, tuple[th.Tensor, th.Tensor]]:
+        """A rollout step of each env: actions, values, log-probabilities and the new state.
+
+        :param episode_starts: (n_envs,) 1 where the observation starts an episode (its state is reset first)
+        """
+        latent, state = self.mlp_extractor.step(features, state, episode_starts)
+        actions, log_prob = self._act(latent, deterministic)
+        return actions, self.value_net(latent), log_prob, state
+
+    def value_recurrent(self, features: th.Tensor, state: tuple[th.Tensor, th.Tensor], episode_starts: th.Tensor) -> th.Tensor:
+        """v of the next step of each env from its state (a rollout's last observation, a truncated episode's end)."""
+        return self.value_net(self.mlp_extractor.step(features, state, episode_starts)[0])
+
+    def evaluate_sequences(
+        self,
+        obs: PyTorchObs,
+        actions: th.Tensor,
+        episode_starts: th.Tensor,
+        state: tuple[th.Tensor, th.Tensor],
+        features: th.Tensor | None = None,
+    ) -> LabelledEvaluation:
+        """The training pass over a rollout, ordered env by env and in time within an env, unrolled from the state
+        each env started it in.
+
+        :param obs: observations as stored in the rollout buffer
+        :param actions: actions taken (long, shape (N,))
+        :param episode_starts: (N,) 1 where a step starts an episode
+        :param state: (h, c) of each env at the rollout's start
+        :param features: the rollout's features as it stored them, or None (see :meth:`encode_labelled`)
+        """
+        features, _ = self.encode_labelled(obs, None, features)
+        latent, goal_logits = self.mlp_extractor.unroll(features, episode_starts, state)
+        return LabelledEvaluation(*self._evaluate(latent, actions), goal_logits=goal_logits)
+
+    def act_on_features(self, features: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        return self.mlp_extractor.forward(features)  # raises: a step needs the state
+
+    def evaluate_features(self, *args: Any, **kwargs: Any) -> LabelledEvaluation:
+        raise TypeError(
+            "GatedLSTMPolicy is recurrent: a single transition has no state to act from (so nothing to replay); "
+            "InfoNavA2C trains it on whole rollouts (evaluate_sequences)"
+        )
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        check_observation(observation, self.observation_space)
+        self.set_training_mode(False)
+        obs_tensor, vectorized = self.obs_to_tensor(observation)
+        n = next(iter(obs_tensor.values())).shape[0]  # type: ignore[union-attr]
+        expected = (1, n, self.lstm_hidden_size)
+        if state is None:
+            h, c = self.initial_state(n)
+        else:
+            if len(state) != 2 or any(np.shape(s) != expected for s in state):
+                shapes = [np.shape(s) for s in state]
+                raise ValueError(f"predict: state has shapes {shapes}; expected (h, c), each of shape {expected}")
+            h, c = (th.as_tensor(np.asarray(s), dtype=th.float32, device=self.device)[0] for s in state)
+        starts = np.zeros(n) if episode_start is None else np.asarray(episode_start, dtype=np.float32).reshape(n)
+        with th.no_grad():
+            features = self.extract_features(obs_tensor)
+            latent, (h, c) = self.mlp_extractor.step(features, (h, c), th.as_tensor(starts, device=self.device))
+            logits = self.action_net(latent)
+            actions = self._select_actions(self.action_dist.proba_distribution(action_logits=logits), deterministic)
+        actions_np = actions.cpu().numpy()
+        if not vectorized:
+            actions_np = actions_np.squeeze(0)
+        return actions_np, (h.cpu().numpy()[None], c.cpu().numpy()[None])
 
 
 MultiInputPolicy = InfoNavPolicy

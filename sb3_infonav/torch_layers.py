@@ -804,3 +804,88 @@ class TargetDrivenModule(nn.Module):
     def forward(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         latent = self.forward_actor(features)
         return latent, latent
+
+
+class GatedAttentionLSTM(nn.Module):
+    """The Gated-LSTM-A3C baseline's mlp_extractor (Wu et al. 2018, after Chaplot et al.'s gated attention): each view
+    state gated by the goal, ``s_k * sigmoid(W g)``, the gated views through an MLP, then an LSTM over the episode
+    with the previous action beside them. The latent of a step is the LSTM's output h_t.
+
+    Unlike the feed-forward modules it reads a sequence: :meth:`step` advances one step of every env, and
+    :meth:`unroll` runs a rollout's steps from the state it started in, resetting where an episode starts.
+
+    :param extractor: the features extractor whose features this module reads
+    :param arch: hidden widths of the MLP between the gated views and the LSTM
+    :param lstm_hidden_size: size of h_t and c_t
+    :param activation_fn: activation of the MLP
+    :param state_dropout: hide this share of the state dimensions of each training sample (see :class:`StateDropout`)
+    """
+
+    def __init__(
+        self,
+        extractor: InfoNavExtractor,
+        arch: Sequence[int] = (256,),
+        lstm_hidden_size: int = 256,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        state_dropout: float = 0.0,
+    ) -> None:
+        super().__init__()
+        if lstm_hidden_size < 1 or not arch:
+            raise ValueError(f"lstm_hidden_size must be >= 1 and arch non-empty, got {lstm_hidden_size}, {tuple(arch)}")
+        s = extractor.state_dim
+        self.layout = extractor.layout
+        self.state_dropout = StateDropout(state_dropout)
+        self.goal_gate = nn.Linear(s, s)
+        self.goal_visible = nn.Linear(s, 1)  # per gated view: is the goal in it (the visibility auxiliary)
+        self.net = mlp(extractor.n_views * s, arch, activation_fn)
+        self.lstm = nn.LSTMCell(int(arch[-1]) + extractor.n_prev, lstm_hidden_size)
+        self.hidden_size = lstm_hidden_size
+        self.latent_dim_pi = self.latent_dim_vf = lstm_hidden_size
+
+    def inputs(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """The LSTM's inputs of a batch of steps (any order: nothing recurrent yet) and the per-view goal logits."""
+        views, goal, prev = split_features(features, self.layout)
+        views, goal = self.state_dropout(views, goal)
+        gated = views * th.sigmoid(self.goal_gate(goal)).unsqueeze(1)
+        return th.cat([self.net(gated.flatten(1)), prev], dim=1), self.goal_visible(gated).squeeze(-1)
+
+    def step(
+        self, features: th.Tensor, state: tuple[th.Tensor, th.Tensor], episode_starts: th.Tensor
+    ) -> tuple[th.Tensor, tuple[th.Tensor, th.Tensor]]:
+        """One step of each env: the latent h_t and the new state (h_t, c_t).
+
+        :param features: (n_envs, features_dim)
+        :param state: (h, c), each (n_envs, lstm_hidden_size), the state after the env's previous step
+        :param episode_starts: (n_envs,) 1 where this step is an episode's first: its state starts at zero
+        """
+        keep = (1.0 - episode_starts.to(features.dtype)).unsqueeze(1)
+        h, c = self.lstm(self.inputs(features)[0], (state[0] * keep, state[1] * keep))
+        return h, (h, c)
+
+    def unroll(
+        self, features: th.Tensor, episode_starts: th.Tensor, state: tuple[th.Tensor, th.Tensor]
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """The latents and goal logits of a rollout's steps, ordered env by env and in time within an env.
+
+        :param features: (n_envs * n_steps, features_dim)
+        :param episode_starts: (n_envs * n_steps,)
+        :param state: (h, c) of each env at the rollout's start, each (n_envs, lstm_hidden_size)
+        """
+        n_envs = state[0].shape[0]
+        x, goal_logits = self.inputs(features)  # the MLP once for all steps; only the LSTM runs step by step
+        x = x.reshape(n_envs, -1, x.shape[1])
+        keep = (1.0 - episode_starts.to(x.dtype)).reshape(n_envs, -1, 1)
+        h, c = state
+        latents = []
+        for t in range(x.shape[1]):
+            h, c = self.lstm(x[:, t], (h * keep[:, t], c * keep[:, t]))
+            latents.append(h)
+        return th.stack(latents, dim=1).flatten(0, 1), goal_logits
+
+    def forward(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        raise TypeError(
+            "GatedAttentionLSTM is recurrent: it needs the state of each env (step or unroll), which SB3's "
+            "feed-forward passes do not carry; train it with InfoNavA2C and act through predict(obs, state, episode_start)"
+        )
+
+    forward_actor = forward_critic = forward

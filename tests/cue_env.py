@@ -31,9 +31,13 @@ class CueEnv(gym.Env):
     :param label_shift: 0 labels the state acted in (correct), 1 the state reached (misaligned)
     :param p_end: probability that an episode terminates after a step
     :param max_steps: truncation limit
+    :param cue_once: the cue is drawn only in an episode's first observation and labels every step of the episode:
+        after the first step only a policy with memory can know it
     """
 
-    def __init__(self, size: int = 14, label_shift: int = 0, p_end: float = 0.15, max_steps: int = 12) -> None:
+    def __init__(
+        self, size: int = 14, label_shift: int = 0, p_end: float = 0.15, max_steps: int = 12, cue_once: bool = False
+    ) -> None:
         super().__init__()
         image = spaces.Box(0, 255, (size, size, 3), np.uint8)
         self.observation_space = spaces.Dict(
@@ -41,12 +45,14 @@ class CueEnv(gym.Env):
         )
         self.action_space = spaces.Discrete(N_ACTIONS)
         self.size, self.label_shift, self.p_end, self.max_steps = size, label_shift, p_end, max_steps
+        self.cue_once = cue_once
 
     def _draw(self) -> None:
-        self._cue = int(self.np_random.integers(N_ACTIONS))
         views = self.np_random.integers(0, 60, (4, self.size, self.size, 3), dtype=np.uint8)
-        width = self.size // N_ACTIONS
-        views[0, :, width * self._cue : width * (self._cue + 1), 0] = 255
+        if not self.cue_once or self._t == 0:  # cue_once: the first view's cue labels the whole episode, unseen after
+            self._cue = int(self.np_random.integers(N_ACTIONS))
+            width = self.size // N_ACTIONS
+            views[0, :, width * self._cue : width * (self._cue + 1), 0] = 255
         self._views = views
 
     def _obs(self) -> dict[str, Any]:
