@@ -31,8 +31,9 @@ class CueEnv(gym.Env):
     :param label_shift: 0 labels the state acted in (correct), 1 the state reached (misaligned)
     :param p_end: probability that an episode terminates after a step
     :param max_steps: truncation limit
-    :param cue_once: the cue is drawn only in an episode's first observation and labels every step of the episode:
-        after the first step only a policy with memory can know it
+    :param cue_once: the cue is drawn only in an episode's first observation and labels every step of the episode,
+        and ``prev_action`` always reads "none" (a policy right at the first step could otherwise repeat its action):
+        after the first step only a policy with memory can know the label
     """
 
     def __init__(
@@ -69,7 +70,7 @@ class CueEnv(gym.Env):
         a = int(action)
         label, next_view = self._cue, self._views[0].copy()
         reward = 1.0 if a == label else 0.0
-        self._prev, self._t = a, self._t + 1
+        self._prev, self._t = N_ACTIONS if self.cue_once else a, self._t + 1
         self._draw()
         if self.label_shift:
             label = self._cue

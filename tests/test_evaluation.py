@@ -516,6 +516,10 @@ def _tiny(algo: str, env: gym.Env):
         mod = pytest.importorskip("sb3_infonav.infonav_a2c")
         kwargs = {"state_dim": 32, "latent_dim": 16, "controller_arch": [32]}
         return mod.InfoNavA2C("MultiInputPolicy", env, n_steps=8, seed=0, device="cpu", policy_kwargs=kwargs)
+    if algo == "gated_lstm":  # InfoNavA2C with the recurrent Gated-LSTM-A3C(BC) policy
+        mod = pytest.importorskip("sb3_infonav.infonav_a2c")
+        kwargs = {"state_dim": 32, "controller_arch": [32], "lstm_hidden_size": 16}
+        return mod.InfoNavA2C("GatedLSTMPolicy", env, n_steps=8, seed=0, device="cpu", policy_kwargs=kwargs)
     contrib = pytest.importorskip("sb3_contrib")
     kwargs = {"features_extractor_kwargs": {"cnn_output_dim": 16}, "lstm_hidden_size": 16, "net_arch": [16]}
     return contrib.RecurrentPPO(
@@ -523,7 +527,7 @@ def _tiny(algo: str, env: gym.Env):
     )
 
 
-@pytest.mark.parametrize("algo", ["infonav_a2c", "recurrent_ppo"])
+@pytest.mark.parametrize("algo", ["infonav_a2c", "recurrent_ppo", "gated_lstm"])
 def test_cli_loads_other_algorithms(algo, tmp_path, task_file):
     """--algo auto finds the class from the saved policy; a recurrent policy repeats itself on a task list."""
     model = _tiny(algo, gym.make(ENV, resolution=RES, targets="all"))
@@ -537,8 +541,9 @@ def test_cli_loads_other_algorithms(algo, tmp_path, task_file):
         return json.loads((out / "metrics.json").read_text())
 
     docs = [evaluate(tmp_path / f"out{k}", n_envs=k + 1) for k in range(2)]
-    assert docs[0]["config"]["algo"] == algo and docs[0]["summary"]["n_episodes"] == 4
-    if algo == "recurrent_ppo":  # sampled actions: the same layout (n_envs) gives the same numbers
+    assert docs[0]["config"]["algo"] == ("infonav_a2c" if algo == "gated_lstm" else algo)
+    assert docs[0]["summary"]["n_episodes"] == 4
+    if algo != "infonav_a2c":  # recurrent, sampled actions: the same layout (n_envs) gives the same numbers
         assert evaluate(tmp_path / "again", n_envs=2)["episodes"] == docs[1]["episodes"]
 
 
@@ -626,6 +631,8 @@ def test_stop_threshold_errors_name_the_conflict(tiny_model, task_file, tmp_path
     recurrent = _tiny("recurrent_ppo", gym.make(ENV, resolution=RES, targets="all"))
     with pytest.raises(ValueError, match="feed-forward"):
         ModelPolicy(recurrent, stop_threshold=0.3)
+    with pytest.raises(ValueError, match="feed-forward"):
+        ModelPolicy(_tiny("gated_lstm", gym.make(ENV, resolution=RES, targets="all")), move_temperature=2.0)
     argv = ["evaluate", "--env", ENV, "--targets", "all", "--tasks", str(task_file), "--out", str(tmp_path / "x")]
     for extra, words in (
         ([str(tiny_model), "--stop-threshold", "-0.1"], "--stop-threshold must be in [0, 1), got -0.1"),

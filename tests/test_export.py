@@ -44,16 +44,20 @@ def trained_model(policy: str = "MultiInputPolicy", **policy_kwargs) -> InfoNavA
 def same_actions(model: InfoNavA2C, policy, steps: int = 25) -> None:
     env = make_vec_env(ENV, n_envs=3, seed=1, env_kwargs=dict(resolution=16))
     obs = env.reset()  # channel-last, batches of 3, as a user's loop gives them
+    state = starts = None  # a recurrent policy's state, carried as a user's loop carries it
     for step in range(steps):
-        a_model, _ = model.predict(obs, deterministic=True)
-        a_policy, _ = policy.predict(obs, deterministic=True)
+        a_model, _ = model.predict(obs, state, starts, deterministic=True)
+        a_policy, _ = policy.predict(obs, state, starts, deterministic=True)
         np.testing.assert_array_equal(a_model, a_policy)
         th.manual_seed(step)
-        s_model, _ = model.predict(obs, deterministic=False)
+        s_model, state_model = model.predict(obs, state, starts, deterministic=False)
         th.manual_seed(step)
-        s_policy, _ = policy.predict(obs, deterministic=False)
+        s_policy, state = policy.predict(obs, state, starts, deterministic=False)
         np.testing.assert_array_equal(s_model, s_policy)
-        obs, *_ = env.step(s_model)
+        if state is not None:
+            # the model's frozen f reads its cached states, the export computes them: equal to rounding
+            np.testing.assert_allclose(np.asarray(state_model), np.asarray(state), atol=1e-6)
+        obs, _, starts, _ = env.step(s_model)
 
 
 @pytest.mark.parametrize(
@@ -62,6 +66,7 @@ def same_actions(model: InfoNavA2C, policy, steps: int = 25) -> None:
         ("MultiInputPolicy", dict(freeze_encoder=True)),
         ("MultiInputPolicy", dict(freeze_encoder=True, state_adapter=True)),
         ("TDA3CPolicy", {}),
+        ("GatedLSTMPolicy", dict(freeze_encoder=True)),
     ],
 )
 def test_an_exported_policy_acts_as_the_model(tmp_path, policy, kwargs):
@@ -73,7 +78,7 @@ def test_an_exported_policy_acts_as_the_model(tmp_path, policy, kwargs):
     state = th.load(out / "policy.pt", weights_only=True)  # tensors only: loads without unpickling code
     assert all(isinstance(v, th.Tensor) for v in state.values())
     config = json.loads((out / "config.json").read_text())
-    assert config["policy_class"] == ("InfoNavPolicy" if policy == "MultiInputPolicy" else "TDA3CPolicy")
+    assert config["policy_class"] == ("InfoNavPolicy" if policy == "MultiInputPolicy" else policy)
     loaded = load_policy(out)
     assert type(loaded) is type(model.policy) and not loaded.training
     same_actions(model, loaded)

@@ -28,7 +28,7 @@ GROUPS = {
 
 def make_model(policy_kwargs=None, policy="MultiInputPolicy", n_envs=2, **kwargs):
     env = make_vec_env(CueEnv, n_envs=n_envs, seed=0)
-    small = SMALL_TDA3C if policy == "TDA3CPolicy" else SMALL_POLICY
+    small = SMALL_TDA3C if policy in ("TDA3CPolicy", "GatedLSTMPolicy") else SMALL_POLICY
     return InfoNavA2C(policy, env, n_steps=8, seed=0, device="cpu", policy_kwargs={**small, **(policy_kwargs or {})}, **kwargs)
 
 
@@ -195,7 +195,7 @@ def test_predict_needs_only_the_observation_and_the_mean_latent_is_deterministic
     assert not th.equal(v1, v2)
 
 
-SAVE_LOAD_ROWS = ["Ours", "Ours-FroView", "Ours-NoGen", "Ours-VallinaGen", "TD-A3C(BC)"]
+SAVE_LOAD_ROWS = ["Ours", "Ours-FroView", "Ours-NoGen", "Ours-VallinaGen", "TD-A3C(BC)", "Gated-LSTM-A3C(BC)"]
 
 
 @pytest.mark.parametrize("row", SAVE_LOAD_ROWS)
