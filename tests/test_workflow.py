@@ -89,6 +89,7 @@ TABLE_I_CONFIGS = {
     "ours_vallinagen.yml": "Ours-VallinaGen",
     "td_a3c.yml": "TD-A3C",
     "td_a3c_bc.yml": "TD-A3C(BC)",
+    "gated_lstm_a3c_bc.yml": "Gated-LSTM-A3C(BC)",
 }
 
 
@@ -114,18 +115,27 @@ def test_synthhouse_table_i_rows_differ_from_ours_only_by_their_change():
     ours = section("infonav_a2c.yml")
     ours_kwargs = parse_policy_kwargs(ours["policy_kwargs"])
     # what a row may change besides its TABLE_I keys: TD-A3C has no labels, so nothing to replay or see
-    also = {"td_a3c.yml": {"visibility_coef": 0.0, "replay_size": 0, "replay_steps": 0}}
+    # the recurrent row cannot replay single transitions, and gates each view by the goal in place of a fusion
+    also = {
+        "td_a3c.yml": {"visibility_coef": 0.0, "replay_size": 0, "replay_steps": 0},
+        "gated_lstm_a3c_bc.yml": {"replay_size": 0, "replay_steps": 0},
+    }
     for name, row in TABLE_I_CONFIGS.items():
         if row == "Ours":
             continue
         hp, change = section(name), {**TABLE_I[row], **also.get(name, {})}
         kwargs = parse_policy_kwargs(hp.pop("policy_kwargs"))
         expected_kwargs = {**ours_kwargs, **change.get("policy_kwargs", {})}
-        if hp["policy"] == "TDA3CPolicy":
+        if hp["policy"] in ("TDA3CPolicy", "GatedLSTMPolicy"):
             expected_kwargs.pop("latent_dim")  # no latent without the imagination module
+        if hp["policy"] == "GatedLSTMPolicy":
+            expected_kwargs.pop("fusion")
+            expected_kwargs.update(controller_arch=(256,), lstm_hidden_size=256)
         assert kwargs == expected_kwargs, name
         expected = {k: v for k, v in ours.items() if k != "policy_kwargs"}
         expected.update({k: v for k, v in change.items() if k != "policy_kwargs"})
+        if hp["policy"] == "GatedLSTMPolicy":
+            expected.pop("replay_batch_size")  # nothing to replay
         assert hp == expected, name
 
 

@@ -1,5 +1,6 @@
 # Gated-LSTM-A3C: a recurrent policy over the same observations (Wu et al. 2018), trained by RL.
-# sb3-contrib's RecurrentPPO serves as the RL variant (PROTOCOL.md); the BC variant has no SB3 counterpart.
+# sb3-contrib's RecurrentPPO serves as the RL variant (PROTOCOL.md); the BC variant, the paper's row, is InfoNavA2C with
+# GatedLSTMPolicy (gated_lstm_a3c_bc.yml).
 #   sb3-infonav train --algo recurrent_ppo --config gated_lstm_a3c.yml
 #   sb3-infonav zoo train --algo ppo_lstm --env ID --conf-file zoo_configs/gated_lstm_a3c.yml --gym-packages sb3_infonav
 InfoNav/SynthHouse-v0:
