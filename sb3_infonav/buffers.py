@@ -340,3 +340,82 @@ class LabelledReplay:
             None if self.forecast_actions is None else self.forecast_actions[rows],
             None if self.forecast_states is None else self.forecast_states[rows],
         )
+
+
+class SequenceReplaySamples(NamedTuple):
+    samples: LabelledReplaySamples  # the steps of the sequences, sequence by sequence and in time within one
+    episode_starts: th.Tensor  # (n_sequences * seq_len,) 1 where a step starts an episode
+    initial_state: tuple[th.Tensor, th.Tensor]  # (h, c) each sequence started in, each (n_sequences, hidden)
+
+
+class SequenceReplay(LabelledReplay):
+    """The last ``size`` labelled transitions as sequences of ``seq_len`` steps (one env's part of a rollout), for a
+    recurrent policy: each keeps the episode starts within it and the state (h, c) the env started it in, under the
+    parameters of then (a stored state, as R2D2 replays them). The labels hold off-policy as for
+    :class:`LabelledReplay`; the stored state is stale by the updates since.
+
+    :param size: transitions kept, a multiple of ``seq_len`` (the oldest sequences are overwritten)
+    :param feature_dim: size of the extractor's features
+    :param seq_len: steps of a sequence (``n_steps``)
+    :param hidden_size: size of h and of c
+    :param device: where the arrays live (the policy's device)
+    """
+
+    def __init__(self, size: int, feature_dim: int, seq_len: int, hidden_size: int, device: th.device | str = "cpu") -> None:
+        if seq_len < 1 or size < seq_len or size % seq_len:
+            raise ValueError(f"replay_size must be a positive multiple of n_steps ({seq_len}) for sequences, got {size}")
+        super().__init__(size, feature_dim, None, device)
+        self.seq_len = int(seq_len)
+        self.episode_starts = th.zeros((size,), device=device)
+        self.initial_states = th.zeros((size // seq_len, 2, hidden_size), device=device)
+
+    def add_sequences(
+        self,
+        features: th.Tensor,
+        labels: InfoNavRolloutBufferSamples,
+        episode_starts: th.Tensor,
+        initial_state: tuple[th.Tensor, th.Tensor],
+    ) -> None:
+        """Store a rollout in the order of :meth:`InfoNavRolloutBuffer.get_in_order` (env by env, each ``seq_len``
+        steps), with its episode starts and the state each env started it in."""
+        n = len(features)
+        if n % self.seq_len or initial_state[0].shape[0] != n // self.seq_len:
+            raise ValueError(
+                f"a rollout of {n} steps in sequences of {self.seq_len} needs {n // self.seq_len} initial states, "
+                f"got {initial_state[0].shape[0]}"
+            )
+        rows = th.arange(self.pos, self.pos + n, device=self.features.device) % self.size
+        self.episode_starts[rows] = episode_starts.to(self.episode_starts.dtype)
+        self.initial_states[rows[:: self.seq_len] // self.seq_len] = th.stack(initial_state, dim=1).detach()
+        self.add(features, None, labels)
+
+    def sample_sequences(self, n_sequences: int) -> SequenceReplaySamples:
+        """``n_sequences`` stored sequences drawn uniformly with replacement (torch's global generator)."""
+        blocks = th.randint(len(self) // self.seq_len, (n_sequences,), device=self.features.device)
+        rows = (blocks.unsqueeze(1) * self.seq_len + th.arange(self.seq_len, device=blocks.device)).flatten()
+        samples = LabelledReplaySamples(
+            self.features[rows],
+            None,
+            self.oracle_actions[rows],
+            self.oracle_shortest_actions[rows],
+            self.goal_in_views[rows],
+            self.goal_set_in_views[rows],
+        )
+        state = self.initial_states[blocks]
+        return SequenceReplaySamples(samples, self.episode_starts[rows], (state[:, 0], state[:, 1]))
+
+    def state_dict(self) -> dict[str, Any]:
+        n = len(self)
+        return {
+            **super().state_dict(),
+            "episode_starts": self.episode_starts[:n].detach().cpu().clone(),
+            "initial_states": self.initial_states[: n // self.seq_len].detach().cpu().clone(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any], source: str = "the replay state") -> None:
+        if "initial_states" not in state or tuple(state["initial_states"].shape[1:]) != tuple(self.initial_states.shape[1:]):
+            raise ValueError(f"{source} holds no sequences of this recurrent policy's state size: it was not saved by it")
+        super().load_state_dict(state, source)
+        n = len(state["episode_starts"])
+        self.episode_starts[:n] = state["episode_starts"].to(self.episode_starts.device)
+        self.initial_states[: n // self.seq_len] = state["initial_states"].to(self.initial_states.device)

@@ -50,6 +50,7 @@ from sb3_infonav.buffers import (
     InfoNavRolloutBufferSamples,
     LabelledReplay,
     LabelledReplaySamples,
+    SequenceReplay,
 )
 from sb3_infonav.policies import (
     ABLATIONS,
@@ -169,8 +170,10 @@ class InfoNavA2C(A2C):
         (alpha E_1 + beta E_2 + gamma E_3 + visibility + goal set) on transitions drawn from the last ``replay_size``. Their
         oracle labels do not depend on the policy that visited the state, so they stay valid off-policy; the value
         and policy-gradient terms are not replayed. Needs a frozen f (``policy_kwargs=dict(freeze_encoder=True)``):
-        the replay keeps f's states, not the images
-    :param replay_batch_size: transitions per replayed gradient step
+        the replay keeps f's states, not the images. A recurrent policy replays whole sequences of ``n_steps`` (an
+        env's part of a rollout) from the state it started them in (:class:`~sb3_infonav.buffers.SequenceReplay`)
+    :param replay_batch_size: transitions per replayed gradient step (a recurrent policy: ``replay_batch_size //
+        n_steps`` sequences)
     :param autocast: ``"bfloat16"`` runs the policy's passes of training under :func:`torch.autocast`: those of the
         updates (the rollout's and the replayed ones, and so their backward pass) and the rollouts' acting passes, so
         that their matrix products are in bfloat16. The parameters, the optimizer, the loss terms, the rollout's
@@ -459,12 +462,6 @@ class InfoNavA2C(A2C):
             )
         self._lstm_state: tuple[th.Tensor, th.Tensor] | None = None  # each env's state after its last step
         self._rollout_state: tuple[th.Tensor, th.Tensor] | None = None  # ... at the current rollout's start
-        if self.recurrent and self.replay_steps:
-            raise ValueError(
-                f"replay_steps={self.replay_steps} replays single transitions, and {type(self.policy).__name__} is "
-                "recurrent: a replayed transition has no state to act from (it is trained on whole rollouts from the "
-                "state they started in); set replay_steps=0"
-            )
         if self.replay_steps:
             extractor = self.policy.features_extractor
             if not getattr(extractor, "frozen", False):
@@ -474,7 +471,11 @@ class InfoNavA2C(A2C):
                 )
             state_dim = extractor.state_dim if self.recon_coef else None
             forecast_dim = extractor.state_dim if self.forecast_coef else None
-            self.replay = LabelledReplay(self.replay_size, extractor.features_dim, state_dim, self.device, forecast_dim)
+            if self.recurrent:  # whole rollouts of an env, each with the state it started in
+                hidden = self.policy.lstm_hidden_size  # type: ignore[attr-defined]
+                self.replay = SequenceReplay(self.replay_size, extractor.features_dim, self.n_steps, hidden, self.device)
+            else:
+                self.replay = LabelledReplay(self.replay_size, extractor.features_dim, state_dim, self.device, forecast_dim)
         if self.ema_decay is not None:
             self._setup_ema()
 
@@ -750,6 +751,16 @@ class InfoNavA2C(A2C):
     def replay_step(self) -> dict[str, th.Tensor]:
         """One gradient step of the supervised terms on ``replay_batch_size`` replayed transitions."""
         assert self.replay is not None
+        if isinstance(self.replay, SequenceReplay):  # replay_batch_size steps in whole sequences, from their stored states
+            replayed = self.replay.sample_sequences(max(1, self.replay_batch_size // self.replay.seq_len))
+            sample = replayed.samples
+            with self._autocast():
+                out = self.policy.evaluate_sequences(  # type: ignore[operator]
+                    None, sample.oracle_actions.clamp(min=0), replayed.episode_starts, replayed.initial_state, sample.features
+                )
+            terms = self.supervised_terms(out.float() if self.autocast else out, sample)
+            self._optimize(self.weighted_terms(terms))
+            return terms
         sample = self.replay.sample(self.replay_batch_size)
         a_gt = sample.oracle_actions
         with self._autocast():
@@ -850,7 +861,11 @@ class InfoNavA2C(A2C):
             features, target_states = self.policy.encode_labelled(
                 batch.observations, batch.oracle_next_views if self.recon_coef else None, batch.features
             )
-        self.replay.add(features, target_states, batch, self._forecast_states(batch.forecast_next_views))
+        if isinstance(self.replay, SequenceReplay):
+            assert batch.episode_starts is not None and self._rollout_state is not None
+            self.replay.add_sequences(features, batch, batch.episode_starts, self._rollout_state)
+        else:
+            self.replay.add(features, target_states, batch, self._forecast_states(batch.forecast_next_views))
         if len(self.replay) < self.replay_batch_size:
             return
         for _ in range(self.replay_steps):

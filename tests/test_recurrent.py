@@ -16,11 +16,11 @@ SMALL_LSTM = dict(SMALL_TDA3C, controller_arch=(32,), lstm_hidden_size=16)
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
-def make_model(n_envs=3, n_steps=8, **kwargs):
+def make_model(n_envs=3, n_steps=8, policy_kwargs=SMALL_LSTM, **kwargs):
     # short episodes: a rollout holds episode starts, and most rollouts start in an episode under way
     env = make_vec_env(partial(CueEnv, cue_once=True, p_end=0.3), n_envs=n_envs, seed=0)
     kwargs = {"ce_coef": 1.0, "recon_coef": 0.0, "kl_coef": 0.0, "pg_coef": 0.0, **kwargs}
-    return InfoNavA2C("GatedLSTMPolicy", env, n_steps=n_steps, seed=0, device="cpu", policy_kwargs=SMALL_LSTM, **kwargs)
+    return InfoNavA2C("GatedLSTMPolicy", env, n_steps=n_steps, seed=0, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
 
 
 def test_the_training_unroll_gives_the_rollouts_log_probs_and_values():
@@ -74,9 +74,41 @@ def test_predict_carries_the_state_and_resets_it_at_an_episode_start():
         model.predict(obs, state=(np.zeros((1, 2, 16)), np.zeros((1, 2, 16))))
 
 
-def test_a_recurrent_policy_refuses_replay_and_the_feed_forward_passes():
-    with pytest.raises(ValueError, match="replay_steps=4 replays single transitions.*recurrent"):
-        make_model(replay_size=100, replay_steps=4)
+def test_replayed_sequences_act_as_the_rollout_from_their_stored_states(tmp_path):
+    # with the parameters unchanged, a replayed sequence must give the logits of the same steps in the rollout's pass
+    kwargs = dict(replay_size=48, replay_steps=1, replay_batch_size=16)
+    model = make_model(policy_kwargs=dict(SMALL_LSTM, freeze_encoder=True), **kwargs)
+    _, callback = model._setup_learn(10_000, None)
+    for _ in range(2):  # the second rollout starts in episodes under way
+        assert model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
+    batch = model.rollout_buffer.get_in_order()
+    model.replay.add_sequences(batch.features, batch, batch.episode_starts, model._rollout_state)
+    with th.no_grad():
+        full = model.policy.evaluate_sequences(
+            None, batch.actions.long().flatten(), batch.episode_starts, model._rollout_state, batch.features
+        )
+        replayed = model.replay.sample_sequences(6)
+        out = model.policy.evaluate_sequences(
+            None, replayed.samples.oracle_actions, replayed.episode_starts, replayed.initial_state, replayed.samples.features
+        )
+    for k in range(6):
+        rows = slice(8 * k, 8 * (k + 1))
+        env = [e for e in range(3) if th.equal(batch.features[8 * e : 8 * (e + 1)], replayed.samples.features[rows])]
+        assert len(env) == 1
+        th.testing.assert_close(out.logits[rows], full.logits[8 * env[0] : 8 * (env[0] + 1)])
+        th.testing.assert_close(replayed.samples.oracle_actions[rows], batch.oracle_actions[8 * env[0] : 8 * (env[0] + 1)])
+    # and the sequences survive an interruption (--resume restores the replay)
+    model.save_replay_buffer(tmp_path / "replay.pt")
+    other = make_model(policy_kwargs=dict(SMALL_LSTM, freeze_encoder=True), **kwargs)
+    other.load_replay_buffer(tmp_path / "replay.pt")
+    for key in ("features", "episode_starts", "initial_states", "oracle_actions"):
+        th.testing.assert_close(getattr(other.replay, key), getattr(model.replay, key))
+    assert (other.replay.pos, len(other.replay)) == (model.replay.pos, len(model.replay)) == (24, 24)
+
+
+def test_a_recurrent_policy_refuses_what_it_cannot_take_and_the_feed_forward_passes():
+    with pytest.raises(ValueError, match=r"replay_size must be a positive multiple of n_steps \(8\)"):
+        make_model(policy_kwargs=dict(SMALL_LSTM, freeze_encoder=True), replay_size=100, replay_steps=4)
     model = make_model()
     obs = model.policy.obs_to_tensor(model.env.reset())[0]
     with pytest.raises(TypeError, match="recurrent"):

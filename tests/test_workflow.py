@@ -115,7 +115,7 @@ def test_synthhouse_table_i_rows_differ_from_ours_only_by_their_change():
     ours = section("infonav_a2c.yml")
     ours_kwargs = parse_policy_kwargs(ours["policy_kwargs"])
     # what a row may change besides its TABLE_I keys: TD-A3C has no labels, so nothing to replay or see
-    # the recurrent row cannot replay single transitions, and gates each view by the goal in place of a fusion
+    # the recurrent row trains without replay, as the paper's rows do, and gates each view by the goal in place of a fusion
     also = {
         "td_a3c.yml": {"visibility_coef": 0.0, "replay_size": 0, "replay_steps": 0},
         "gated_lstm_a3c_bc.yml": {"replay_size": 0, "replay_steps": 0},

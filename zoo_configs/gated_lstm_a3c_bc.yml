@@ -1,6 +1,7 @@
 # Gated-LSTM-A3C(BC): a recurrent policy (each view gated by the goal, an LSTM over the episode; Wu et al. 2018) over the
 # same encoder, cross-entropy to a^gt only. InfoNavA2C carries the LSTM's state through its rollouts and trains on
-# whole rollouts (truncated backpropagation through n_steps). No replay: a replayed transition has no state.
+# whole rollouts (truncated backpropagation through n_steps). No replay, as the paper trains it (replay_steps > 0
+# replays whole sequences from their stored states).
 # rl-zoo hyperparameters keyed by env id. Use with
 #   sb3-infonav train --config gated_lstm_a3c_bc.yml [--env ID]
 #   sb3-infonav zoo train --algo infonav_a2c --env ID --conf-file zoo_configs/gated_lstm_a3c_bc.yml --gym-packages sb3_infonav

@@ -1,6 +1,6 @@
 # Ours on the dataset's 32 training houses (default_houses8.yml) without the labelled replay: with
 # td_a3c_bc_houses8_noreplay.yml and gated_lstm_a3c_bc_houses8.yml, the three supervised rows of Table I trained as the
-# paper trains them (no replay), the only recipe the recurrent row can take.
+# paper trains them (no replay).
 #   TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S" ours8nr=benchmarks/ab/default_houses8_noreplay.yml
 InfoNav/SynthHouse-v0:
   # As default_houses8.yml, except: no replay.

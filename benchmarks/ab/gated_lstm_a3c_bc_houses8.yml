@@ -1,6 +1,6 @@
 # Gated-LSTM-A3C(BC), the paper's row: the recurrent GatedLSTMPolicy trained by InfoNavA2C with the cross-entropy to the
 # oracle's shortest actions, on the dataset's 32 training houses with the same f, budget and supervision as
-# td_a3c_bc_houses8_noreplay.yml (no replay: a replayed transition has no LSTM state to act from).
+# td_a3c_bc_houses8_noreplay.yml: no replay, as the paper trains it (with the replay: ..._replay.yml).
 #   TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S" glstmbc8=benchmarks/ab/gated_lstm_a3c_bc_houses8.yml
 InfoNav/SynthHouse-v0:
   # As td_a3c_bc_houses8_noreplay.yml, except: GatedLSTMPolicy (each view gated by the goal, an LSTM of 256 over the

@@ -1,6 +1,5 @@
-# TD-A3C(BC) on the dataset's 32 training houses (td_a3c_bc_houses8.yml) without the labelled replay: the feed-forward
-# twin of gated_lstm_a3c_bc_houses8.yml, whose recurrent policy cannot replay single transitions, so that the two
-# differ only by the network.
+# TD-A3C(BC) on the dataset's 32 training houses (td_a3c_bc_houses8.yml) without the labelled replay, as the paper trains
+# it: the feed-forward twin of gated_lstm_a3c_bc_houses8.yml, so that the two differ only by the network.
 #   TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S" td8nr=benchmarks/ab/td_a3c_bc_houses8_noreplay.yml
 InfoNav/SynthHouse-v0:
   # As td_a3c_bc_houses8.yml, except: no replay.
