@@ -35,10 +35,10 @@ torch.manual_seed(args.seed)  # sampled actions (and the sampled z) draw from to
 successes = []
 for episode in range(args.episodes):
     obs, info = env.reset(seed=args.seed if episode == 0 else None)
-    done = False
+    done, state = False, None  # state: a recurrent policy's (GatedLSTMPolicy), None to start an episode
     while not done:
         # obs: view_0..view_3 and target as (H, W, 3) uint8, prev_action as an int; no batch dimension needed
-        action, _ = policy.predict(obs, deterministic=args.deterministic)
+        action, state = policy.predict(obs, state, deterministic=args.deterministic)
         obs, reward, terminated, truncated, info = env.step(int(action))
         done = terminated or truncated
     successes.append(bool(info["is_success"]))
