@@ -658,16 +658,12 @@ class GatedLSTMPolicy(_SharedEncoderPolicy):
     :param observation_space: GraphNavEnv's Dict space (images channel-first)
     :param action_space: Discrete(7)
     :param lr_schedule: learning rate schedule
-    :param encoder: f, as for :class:`InfoNavPolicy`
-    :param state_dim: size of the states
     :param controller_arch: hidden widths of the MLP between the gated views and the LSTM
     :param lstm_hidden_size: size of the LSTM's state
     :param n_views: views read (4)
-    :param activation_fn: activation of the MLP
-    :param features_extractor_class: the extractor holding f
-    :param features_extractor_kwargs: more kwargs for it
-    :param kwargs: the remaining ActorCriticPolicy kwargs (``fusion``, ``goal_set_head`` and ``state_adapter`` are
-        TD-A3C's and not taken)
+    :param kwargs: f and the rest as for :class:`TDA3CPolicy` (``encoder``, ``state_dim``, ``freeze_encoder``,
+        ``thumbnail``, ``state_dropout``, ...); ``fusion``, ``goal_set_head`` and ``state_adapter`` are TD-A3C's and not
+        taken
     """
 
     mlp_extractor: GatedAttentionLSTM
@@ -678,14 +674,9 @@ class GatedLSTMPolicy(_SharedEncoderPolicy):
         observation_space: spaces.Dict,
         action_space: spaces.Discrete,
         lr_schedule: Schedule,
-        encoder: str | Mapping[str, Any] = "light",
-        state_dim: int = 512,
         controller_arch: Sequence[int] = (256,),
         lstm_hidden_size: int = 256,
         n_views: int = 4,
-        activation_fn: type[nn.Module] = nn.ReLU,
-        features_extractor_class: type[InfoNavExtractor] = InfoNavExtractor,
-        features_extractor_kwargs: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
         for key in ("fusion", "goal_set_head", "state_adapter"):
@@ -693,17 +684,7 @@ class GatedLSTMPolicy(_SharedEncoderPolicy):
                 raise ValueError(f"GatedLSTMPolicy takes no {key!r}: it gates each view by the goal and has no {key} option")
         self.n_views, self.lstm_hidden_size = n_views, int(lstm_hidden_size)
         super().__init__(
-            observation_space,
-            action_space,
-            lr_schedule,
-            n_views=n_views,
-            encoder=encoder,
-            state_dim=state_dim,
-            controller_arch=controller_arch,
-            activation_fn=activation_fn,
-            features_extractor_class=features_extractor_class,
-            features_extractor_kwargs=features_extractor_kwargs,
-            **kwargs,
+            observation_space, action_space, lr_schedule, n_views=n_views, controller_arch=controller_arch, **kwargs
         )
 
     def _build_mlp_extractor(self) -> None:
@@ -767,8 +748,8 @@ class GatedLSTMPolicy(_SharedEncoderPolicy):
 
     def evaluate_features(self, *args: Any, **kwargs: Any) -> LabelledEvaluation:
         raise TypeError(
-            "GatedLSTMPolicy is recurrent: a single transition has no state to act from (so nothing to replay); "
-            "InfoNavA2C trains it on whole rollouts (evaluate_sequences)"
+            "GatedLSTMPolicy is recurrent: a single transition has no state to act from; InfoNavA2C trains it and "
+            "replays it on whole sequences (evaluate_sequences)"
         )
 
     def predict(
