@@ -122,7 +122,8 @@ class InfoNavA2C(A2C):
     the paper's objective (defaults), behavioural cloning (``ce_coef`` only), plain A2C (``pg_coef=1``, the
     supervised weights 0) and hybrids; see :data:`TABLE_I` for the paper's rows.
 
-    :param policy: ``"MultiInputPolicy"`` (= :class:`~sb3_infonav.policies.InfoNavPolicy`), ``"TDA3CPolicy"``, or a class
+    :param policy: ``"MultiInputPolicy"`` (= :class:`~sb3_infonav.policies.InfoNavPolicy`), ``"TDA3CPolicy"``,
+        ``"GatedLSTMPolicy"`` (recurrent: its state is carried through the rollouts), or a class
     :param env: the environment; its step infos must carry ``oracle_action`` and ``oracle_next_view``
         (GraphNavEnv's do) unless all supervised weights are 0
     :param learning_rate: learning rate or schedule
