@@ -201,7 +201,7 @@ class InfoNavA2C(A2C):
         "TDA3CPolicy": TDA3CPolicy,
         "GatedLSTMPolicy": GatedLSTMPolicy,
     }
-    policy: InfoNavPolicy | TDA3CPolicy  # type: ignore[assignment]
+    policy: InfoNavPolicy | TDA3CPolicy | GatedLSTMPolicy  # type: ignore[assignment]
     rollout_buffer: InfoNavRolloutBuffer
 
     def __init__(
