@@ -661,9 +661,10 @@ class GatedLSTMPolicy(_SharedEncoderPolicy):
     :param controller_arch: hidden widths of the MLP between the gated views and the LSTM
     :param lstm_hidden_size: size of the LSTM's state
     :param n_views: views read (4)
+    :param fusion: ``"gate"`` (each view gated by the goal, the paper's row) or TD-A3C's ``"concat"`` or ``"match"``
+        (see :class:`~sb3_infonav.torch_layers.GatedAttentionLSTM`)
     :param kwargs: f and the rest as for :class:`TDA3CPolicy` (``encoder``, ``state_dim``, ``freeze_encoder``,
-        ``thumbnail``, ``state_dropout``, ...); ``fusion``, ``goal_set_head`` and ``state_adapter`` are TD-A3C's and not
-        taken
+        ``thumbnail``, ``state_dropout``, ...); ``goal_set_head`` and ``state_adapter`` are TD-A3C's and not taken
     """
 
     mlp_extractor: GatedAttentionLSTM
@@ -677,24 +678,36 @@ class GatedLSTMPolicy(_SharedEncoderPolicy):
         controller_arch: Sequence[int] = (256,),
         lstm_hidden_size: int = 256,
         n_views: int = 4,
+        fusion: str = "gate",
         **kwargs: Any,
     ) -> None:
-        for key in ("fusion", "goal_set_head", "state_adapter"):
+        for key in ("goal_set_head", "state_adapter"):
             if key in kwargs:
-                raise ValueError(f"GatedLSTMPolicy takes no {key!r}: it gates each view by the goal and has no {key} option")
+                raise ValueError(f"GatedLSTMPolicy takes no {key!r}: it is TD-A3C's and has no counterpart here")
         self.n_views, self.lstm_hidden_size = n_views, int(lstm_hidden_size)
         super().__init__(
-            observation_space, action_space, lr_schedule, n_views=n_views, controller_arch=controller_arch, **kwargs
+            observation_space,
+            action_space,
+            lr_schedule,
+            n_views=n_views,
+            controller_arch=controller_arch,
+            fusion=fusion,
+            **kwargs,
         )
 
     def _build_mlp_extractor(self) -> None:
         self.mlp_extractor = GatedAttentionLSTM(
-            self.features_extractor, self.controller_arch, self.lstm_hidden_size, self.activation_fn, self.state_dropout
+            self.features_extractor,
+            self.controller_arch,
+            self.lstm_hidden_size,
+            self.activation_fn,
+            self.state_dropout,
+            self.fusion,
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        for key in ("fusion", "goal_set_head", "state_adapter"):
+        for key in ("goal_set_head", "state_adapter"):
             data.pop(key)
         data.update(n_views=self.n_views, lstm_hidden_size=self.lstm_hidden_size)
         return data

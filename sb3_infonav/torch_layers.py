@@ -819,6 +819,9 @@ class GatedAttentionLSTM(nn.Module):
     :param lstm_hidden_size: size of h_t and c_t
     :param activation_fn: activation of the MLP
     :param state_dropout: hide this share of the state dimensions of each training sample (see :class:`StateDropout`)
+    :param fusion: how each view meets the goal: ``"gate"`` (the gated attention above, the paper's row) or one of
+        :class:`ViewTargetFusion`'s, ``"concat"`` or ``"match"``, the feed-forward rows' comparison under the same
+        memory, so that what the LSTM adds is measured apart from what the gate costs
     """
 
     def __init__(
@@ -828,15 +831,22 @@ class GatedAttentionLSTM(nn.Module):
         lstm_hidden_size: int = 256,
         activation_fn: type[nn.Module] = nn.ReLU,
         state_dropout: float = 0.0,
+        fusion: str = "gate",
     ) -> None:
         super().__init__()
         if lstm_hidden_size < 1 or not arch:
             raise ValueError(f"lstm_hidden_size must be >= 1 and arch non-empty, got {lstm_hidden_size}, {tuple(arch)}")
+        if fusion != "gate" and fusion not in FUSIONS:
+            raise ValueError(f"fusion must be 'gate' or one of {FUSIONS}, got {fusion!r}")
         s = extractor.state_dim
         self.layout = extractor.layout
         self.state_dropout = StateDropout(state_dropout)
-        self.goal_gate = nn.Linear(s, s)
-        self.goal_visible = nn.Linear(s, 1)  # per gated view: is the goal in it (the visibility auxiliary)
+        if fusion == "gate":
+            self.goal_gate = nn.Linear(s, s)
+            self.goal_visible = nn.Linear(s, 1)  # per gated view: is the goal in it (the visibility auxiliary)
+            self.fusion = None
+        else:
+            self.fusion = ViewTargetFusion(s, activation_fn, fusion)  # with its own visibility head
         self.net = mlp(extractor.n_views * s, arch, activation_fn)
         self.lstm = nn.LSTMCell(int(arch[-1]) + extractor.n_prev, lstm_hidden_size)
         self.hidden_size = lstm_hidden_size
@@ -846,6 +856,9 @@ class GatedAttentionLSTM(nn.Module):
         """The LSTM's inputs of a batch of steps (any order: nothing recurrent yet) and the per-view goal logits."""
         views, goal, prev = split_features(features, self.layout)
         views, goal = self.state_dropout(views, goal)
+        if self.fusion is not None:
+            fused = self.fusion(views, goal)
+            return th.cat([self.net(fused), prev], dim=1), self.fusion.goal_logits(fused)
         gated = views * th.sigmoid(self.goal_gate(goal)).unsqueeze(1)
         return th.cat([self.net(gated.flatten(1)), prev], dim=1), self.goal_visible(gated).squeeze(-1)
 

@@ -23,10 +23,11 @@ def make_model(n_envs=3, n_steps=8, policy_kwargs=SMALL_LSTM, **kwargs):
     return InfoNavA2C("GatedLSTMPolicy", env, n_steps=n_steps, seed=0, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
 
 
-def test_the_training_unroll_gives_the_rollouts_log_probs_and_values():
+@pytest.mark.parametrize("fusion", ["gate", "match"])
+def test_the_training_unroll_gives_the_rollouts_log_probs_and_values(fusion):
     # train() unrolls the rollout from each env's state at its start: with nothing sampled in the pass (no dropout),
     # it must give the acting passes' numbers step by step, across episode starts and rollout boundaries
-    model = make_model()
+    model = make_model(policy_kwargs=dict(SMALL_LSTM, fusion=fusion))
     _, callback = model._setup_learn(10_000, None)
     carried = starts_inside = 0
     for _ in range(4):
@@ -115,17 +116,21 @@ def test_a_recurrent_policy_refuses_what_it_cannot_take_and_the_feed_forward_pas
         model.policy.predict_values(obs)
     with pytest.raises(TypeError, match="recurrent"):
         model.policy.evaluate_features(th.zeros(1), th.zeros(1), th.zeros(1))
-    with pytest.raises(ValueError, match="takes no 'fusion'"):
-        GatedLSTMPolicy(model.observation_space, model.action_space, lambda _: 1e-3, fusion="match")
+    with pytest.raises(ValueError, match="takes no 'goal_set_head'"):
+        GatedLSTMPolicy(model.observation_space, model.action_space, lambda _: 1e-3, goal_set_head=True)
+    with pytest.raises(ValueError, match=r"fusion must be 'gate' or one of \('concat', 'match'\), got 'product'"):
+        GatedLSTMPolicy(model.observation_space, model.action_space, lambda _: 1e-3, fusion="product")
 
 
-def test_a_loaded_model_starts_new_episodes_and_trains_on(tmp_path):
-    model = make_model()
+@pytest.mark.parametrize("fusion", ["gate", "match"])
+def test_a_loaded_model_starts_new_episodes_and_trains_on(tmp_path, fusion):
+    model = make_model(policy_kwargs=dict(SMALL_LSTM, fusion=fusion))
     model.learn(48)
     assert model._lstm_state is not None
     model.save(tmp_path / "gated.zip")
     loaded = InfoNavA2C.load(tmp_path / "gated.zip", env=model.env, device="cpu")
     assert loaded._lstm_state is None and loaded.policy.lstm_hidden_size == 16  # the episodes under way are not saved
+    assert loaded.policy.fusion == fusion and (loaded.policy.mlp_extractor.fusion is None) == (fusion == "gate")
     loaded.learn(48, reset_num_timesteps=False)
     assert loaded.num_timesteps == 96 and loaded._lstm_state[0].shape == (3, 16)
 

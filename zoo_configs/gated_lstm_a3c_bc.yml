@@ -14,8 +14,9 @@
 
 InfoNav/SynthHouse-v0:
   # As infonav_a2c.yml (the CPU default), except: GatedLSTMPolicy (no imagination module, so no reconstruction and
-  # no KL; an LSTM of 256 after the gated views, which take no fusion option), no replay. Measured on the dataset's
-  # 32 training houses (benchmarks/ab/gated_lstm_a3c_bc_houses8.yml; docs/RESULTS.md).
+  # no KL; each view gated by the goal, its default fusion 'gate', in place of the match fusion; an LSTM of 256 after
+  # the gated views), no replay. Measured on the dataset's 32 training houses
+  # (benchmarks/ab/gated_lstm_a3c_bc_houses8.yml; docs/RESULTS.md).
   n_envs: 6
   env_kwargs:
     train_houses: 40

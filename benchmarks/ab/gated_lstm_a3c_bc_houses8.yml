@@ -3,8 +3,8 @@
 # td_a3c_bc_houses8_noreplay.yml: no replay, as the paper trains it (with the replay: ..._replay.yml).
 #   TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S" glstmbc8=benchmarks/ab/gated_lstm_a3c_bc_houses8.yml
 InfoNav/SynthHouse-v0:
-  # As td_a3c_bc_houses8_noreplay.yml, except: GatedLSTMPolicy (each view gated by the goal, an LSTM of 256 over the
-  # episode; fusion 'match' is TD-A3C's and not taken).
+  # As td_a3c_bc_houses8_noreplay.yml, except: GatedLSTMPolicy (each view gated by the goal, its default fusion
+  # 'gate', in place of the match fusion; an LSTM of 256 over the episode).
   n_envs: 6
   env_kwargs:
     train_houses: 8
