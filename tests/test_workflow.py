@@ -139,6 +139,23 @@ def test_synthhouse_table_i_rows_differ_from_ours_only_by_their_change():
         assert hp == expected, name
 
 
+def test_every_benchmark_config_passes_the_checks_training_makes():
+    # the results' configs are rerun by their commands long after they were written: a key renamed since, or a
+    # policy kwarg no longer taken, must show here and not an hour into a rerun
+    import re
+
+    from sb3_infonav.cli.train import check_run
+
+    configs = sorted((Path(__file__).parents[1] / "benchmarks" / "ab").glob("*.yml"))
+    assert len(configs) > 50
+    for path in configs:
+        text = path.read_text()
+        named = re.search(r"--algo (\w+)", text)
+        algo = named.group(1) if named else "infonav_a2c"
+        for env, section in yaml.safe_load(text).items():
+            check_run({"env": env, "algo": algo, "config_file": str(path), "hyperparams": dict(section)})
+
+
 def test_the_long_synthhouse_config_is_the_measured_80_house_default_for_more_steps():
     # its results compare budgets: any other difference would confound them; it keeps the 80 houses it was measured
     # on, and differs from today's default only by them and its steps
