@@ -16,7 +16,9 @@ InfoNav/SynthHouse-v0:
   # As infonav_a2c.yml (the CPU default), except: GatedLSTMPolicy (no imagination module, so no reconstruction and
   # no KL; each view gated by the goal, its default fusion 'gate', in place of the match fusion; an LSTM of 256 after
   # the gated views), no replay. Measured on the dataset's 32 training houses
-  # (benchmarks/ab/gated_lstm_a3c_bc_houses8.yml; docs/RESULTS.md).
+  # (benchmarks/ab/gated_lstm_a3c_bc_houses8.yml; docs/RESULTS.md). The gate is the paper's and costs it there:
+  # fusion='match' in policy_kwargs, the same LSTM over the feed-forward rows' comparison, tested +11.9 / +14.2 SR
+  # over it (known / novel targets, seeds 0-3) and level with TD-A3C(BC).
   n_envs: 6
   env_kwargs:
     train_houses: 40
