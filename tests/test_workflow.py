@@ -1,6 +1,7 @@
 """The training workflow: sb3-infonav train / zoo, run directories, resume, curriculum, the shipped zoo configs."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from sb3_infonav._data import zoo_configs_dir
 from sb3_infonav.callbacks import SceneCurriculum
 from sb3_infonav.cli import main
-from sb3_infonav.cli.train import parse_policy_kwargs, resolve_config_path
+from sb3_infonav.cli.train import check_run, parse_policy_kwargs, resolve_config_path
 from sb3_infonav.envs import GraphNavEnv
 from sb3_infonav.infonav_a2c import TABLE_I, InfoNavA2C
 from sb3_infonav.scenes import make_test_scene
@@ -142,10 +143,6 @@ def test_synthhouse_table_i_rows_differ_from_ours_only_by_their_change():
 def test_every_benchmark_config_passes_the_checks_training_makes():
     # the results' configs are rerun by their commands long after they were written: a key renamed since, or a
     # policy kwarg no longer taken, must show here and not an hour into a rerun
-    import re
-
-    from sb3_infonav.cli.train import check_run
-
     configs = sorted((Path(__file__).parents[1] / "benchmarks" / "ab").glob("*.yml"))
     assert len(configs) > 50
     for path in configs:
