@@ -251,8 +251,41 @@ def test_random_tie_break_draws_a_gt_among_the_shortest_actions(scene):
     # among tied actions every one is drawn, not the lowest id alone
     assert chosen and sum(len(v) for v in chosen.values()) > len(chosen) * 1.5
     sb3_check_env(env, warn=True)
-    with pytest.raises(ValueError, match="oracle_tie_break must be 'lowest' or 'random', got 'first'"):
+    with pytest.raises(ValueError, match="oracle_tie_break must be 'lowest', 'random' or 'agent', got 'first'"):
         GraphNavEnv([scene], goal_classes=GOALS, oracle_tie_break="first")
+
+
+def test_agent_tie_break_takes_the_agents_shortest_action_and_its_real_next_view(scene):
+    env = GraphNavEnv([scene], goal_classes=GOALS, oracle_tie_break="agent")
+    plain = GraphNavEnv([scene], goal_classes=GOALS)
+    obs, info = env.reset(seed=4)
+    _, plain_info = plain.reset(seed=4)
+    assert info["task"] == plain_info["task"]
+    rng = np.random.default_rng(2)
+    relabelled = kept = 0
+    for _ in range(600):
+        mask = env._shortest_actions[env._state]
+        # mostly a shortest action, now and then any other, so that both cases come up
+        ties = [a for a in range(STOP + 1) if mask >> a & 1]
+        action = int(rng.choice(ties)) if rng.random() < 0.7 else int(rng.integers(STOP + 1))
+        obs, _, term, trunc, info = env.step(action)
+        _, _, _, _, plain_info = plain.step(action)
+        assert info["oracle_shortest_actions"] == plain_info["oracle_shortest_actions"] == mask
+        if mask >> action & 1:
+            # the authors' relabelling: the agent's move shortened the path, so it is a^gt and what it saw x^gt_{t+1}
+            assert info["oracle_action"] == action
+            if action != STOP:
+                np.testing.assert_array_equal(info["oracle_next_view"], obs["view_0"])
+            relabelled += info["oracle_action"] != plain_info["oracle_action"]
+        else:
+            assert info["oracle_action"] == plain_info["oracle_action"]
+            np.testing.assert_array_equal(info["oracle_next_view"], plain_info["oracle_next_view"])
+            kept += 1
+        if term or trunc:
+            env.reset()
+            plain.reset()
+    assert relabelled > 20 and kept > 20
+    sb3_check_env(env, warn=True)
 
 
 def test_stop_outside_the_goal_set_fails(env):

@@ -120,7 +120,10 @@ class GraphNavEnv(gym.Env):
         ``oracle_next_view`` the view it leads to): ``"lowest"``, the lowest id (the authors' oracle; on SynthHouse a
         turn in 0.8% of the states an agent visits and 4.2% of a random walk's, so the prior hardly sees what a turn
         shows), or ``"random"``, drawn uniformly among them at each step from a generator of its own (the tasks stay
-        those of the same seed). ``oracle_shortest_actions`` and ``oracle_action()`` are unchanged
+        those of the same seed), or ``"agent"``, the action the agent took when it is one of them and the lowest id
+        otherwise: the authors' relabelling (a move that shortens the path becomes a^gt_t and its real next view
+        x^gt_{t+1}), so that the imagination learns the view the agent's own choice among the ties leads to.
+        ``oracle_shortest_actions`` and ``oracle_action()`` are unchanged
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -173,8 +176,8 @@ class GraphNavEnv(gym.Env):
             raise ValueError(f"forecast_labels must be True or False, got {forecast_labels!r}")
         self.forecast_labels = bool(forecast_labels)
         self._forecast_rng = np.random.default_rng()
-        if oracle_tie_break not in ("lowest", "random"):
-            raise ValueError(f"oracle_tie_break must be 'lowest' or 'random', got {oracle_tie_break!r}")
+        if oracle_tie_break not in ("lowest", "random", "agent"):
+            raise ValueError(f"oracle_tie_break must be 'lowest', 'random' or 'agent', got {oracle_tie_break!r}")
         self.oracle_tie_break = oracle_tie_break
         self._tie_rng = np.random.default_rng()
         self._runtimes = {s.name: _SceneRuntime(s, modality, resolution) for s in chosen}
@@ -436,7 +439,10 @@ class GraphNavEnv(gym.Env):
             raise ValueError(f"action must be an integer in 0..6 ({', '.join(ACTIONS)}), got {action!r}")
         rt, s = self._rt, self._state
         label = self._oracle[s]
-        if self.oracle_tie_break == "random":
+        if self.oracle_tie_break == "agent":
+            if self._shortest_actions[s] >> a & 1:
+                label = a
+        elif self.oracle_tie_break == "random":
             ties = _ACTIONS_OF_MASK[self._shortest_actions[s]]
             if len(ties) > 1:
                 label = ties[int(self._tie_rng.integers(len(ties)))]
