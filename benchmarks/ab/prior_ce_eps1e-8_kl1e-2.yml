@@ -30,7 +30,8 @@ InfoNav/SynthHouse-v0:
   # - 250k steps, the budget of the runs that measured it (without dropout, validation SR plateaued after about
   #   250k while training-house SR kept rising); best_model.zip is taken by validation SR;
   # - value_init_gain=1.0, SB3's critic-head init, with which every run here was measured (the class default,
-  #   0.01, is the learning checks' fix for RMSprop with f trained; not yet measured on this configuration).
+  #   0.01, is the learning checks' fix for RMSprop with f trained; on the previous default, 32 houses, it ties 1.0
+  #   over two seeds: -2.8 / +1.4 SR).
   n_envs: 6
   env_kwargs:
     train_houses: 40
