@@ -1,7 +1,8 @@
 """Where the acting forward's time goes: the default SynthHouse model against SB3's ``A2C("MultiInputPolicy")``, one
 rollout step's batch (not a test; numbers vary by machine).
 
-    python benchmarks/bench_acting.py [--n-envs 6] [--calls 500] [--repeats 5] [--warmup 3000] [--threads 1] [--json FILE]
+    python benchmarks/bench_acting.py [--n-envs 6] [--calls 500] [--repeats 5] [--warmup 3000] [--threads 1] [--compile]
+        [--json FILE]
 
 Both models first train ``--warmup`` env steps (so that the frozen f's cache holds the images of the batch), then
 ``policy(obs)`` is timed on one fixed batch of ``--n-envs`` observations, as SB3's rollout calls it (no_grad, the
@@ -11,7 +12,10 @@ CPU time spent in matrix products (``aten::addmm``/``aten::mm``): if that share 
 many megabytes, the acting forward is bound by reading the weights, which no cache or batching of a single env
 step shortens; only fewer parameters or a lower precision would. A third row times the InfoNav call with its actions
 drawn through SB3's CategoricalDistribution (a torch ``Categorical`` built and checked each call), as
-``InfoNavPolicy.forward`` drew them before it computed the same draw directly.
+``InfoNavPolicy.forward`` drew them before it computed the same draw directly. ``--compile`` adds a row with everything
+after f (``act_on_features``: fusion, posterior, generator, controller and the draw) compiled by ``torch.compile``
+(inductor's C++ kernels, one graph for the batch's fixed shape; f's cache lookup stays eager), after checking that it
+gives the eager call's argmax actions and values.
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ import shlex
 import statistics
 import sys
 import time
+from collections.abc import Callable
+from typing import Any
 
 import torch as th
 from stable_baselines3 import A2C
@@ -39,6 +45,7 @@ from sb3_infonav import InfoNavA2C
 POLICY = dict(state_dim=256, latent_dim=128, controller_arch=(256, 128), freeze_encoder=True, thumbnail=8, fusion="match")
 MATMULS = ("aten::addmm", "aten::mm", "aten::bmm", "aten::matmul")
 SB3_SAMPLING = "InfoNavA2C, actions via SB3's Categorical"
+COMPILED = "InfoNavA2C, act_on_features compiled"
 
 
 def main() -> None:
@@ -48,6 +55,7 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--warmup", type=int, default=3000, help="env steps each model trains first")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--compile", action="store_true", help="also time the acting pass after f under torch.compile")
     p.add_argument("--json", help="also write the results to this file")
     args = p.parse_args()
     th.set_num_threads(args.threads)
@@ -69,6 +77,9 @@ def main() -> None:
     # the same call through SB3's CategoricalDistribution, as InfoNavPolicy.forward drew its actions before
     calls = {name: functools.partial(model.policy, batches[name]) for name, model in models.items()}
     calls[SB3_SAMPLING] = functools.partial(sample_through_distribution, models[ours].policy, batches[ours])
+    compile_s = None
+    if args.compile:
+        calls[COMPILED], compile_s = compiled_call(models[ours].policy, batches[ours])
     ms: dict[str, list[float]] = {name: [] for name in calls}
     with th.no_grad():
         for call in calls.values():
@@ -96,8 +107,16 @@ def main() -> None:
             f"  {name:36s} {r['median_ms']:6.2f} ms   linear weights read {r['linear_weight_mb']:5.1f} MB   "
             f"matrix products {100 * r['matmul_share']:.0f}% of the call's CPU time"
         )
-    report[SB3_SAMPLING] = {"median_ms": statistics.median(ms[SB3_SAMPLING])}
-    print(f"  {SB3_SAMPLING:36s} {report[SB3_SAMPLING]['median_ms']:6.2f} ms")
+    for name in (SB3_SAMPLING, COMPILED) if args.compile else (SB3_SAMPLING,):
+        report[name] = {"median_ms": statistics.median(ms[name])}
+        print(f"  {name:36s} {report[name]['median_ms']:6.2f} ms")
+    if args.compile:
+        ratios = [e / c for e, c in zip(ms[ours], ms[COMPILED])]
+        report[COMPILED].update(compile_s=compile_s, median_speedup_of_repeats=statistics.median(ratios))
+        print(
+            f"  compiled against eager: {statistics.median(ratios):.3f}x (median of the repeats' ratios), "
+            f"compiled in {compile_s:.1f} s"
+        )
     keys = cache_key_ms(batches[ours], args.calls, args.repeats)
     print(
         f"cache keys of the call's {keys['images']} images: SHA-256 (InfoNavExtractor's) {keys['sha256']:.3f} ms, "
@@ -124,6 +143,25 @@ def sample_through_distribution(policy, obs):
     distribution = policy._get_action_dist_from_latent(latent)
     actions = distribution.get_actions()
     return actions, policy.value_net(latent), distribution.log_prob(actions)
+
+
+def compiled_call(policy, obs) -> tuple[Callable[[], Any], float]:
+    """``policy(obs)`` with ``act_on_features`` compiled, and the seconds its first call took to compile; refuses a
+    compiled graph whose argmax actions or values differ from the eager call's."""
+    compiled = th.compile(policy.act_on_features, dynamic=False)
+    with th.no_grad():
+        features = policy.extract_features(obs)
+        t0 = time.perf_counter()
+        got = compiled(features, True)
+        seconds = time.perf_counter() - t0
+        want = policy.act_on_features(features, True)
+    if not th.equal(got[0], want[0]) or not th.allclose(got[1], want[1], atol=1e-5):
+        raise RuntimeError("the compiled acting pass differs from the eager one")
+
+    def call():
+        return compiled(policy.extract_features(obs))
+
+    return call, seconds
 
 
 def cache_key_ms(obs, calls: int, repeats: int) -> dict:
