@@ -25,14 +25,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import compare_runs  # benchmarks/compare_runs.py (the script's folder)
 import numpy as np
 
 from sb3_infonav import viz
 from sb3_infonav.metrics import EpisodeResult, per_distance
-
-
-def _task_key(episode: dict[str, Any]) -> str:
-    return json.dumps(episode["task"], sort_keys=True)
 
 
 def _load(path: str) -> dict[str, Any]:
@@ -44,12 +41,8 @@ def _load(path: str) -> dict[str, Any]:
 
 def check_same_tasks(docs: list[dict[str, Any]], names: list[str]) -> None:
     """Refuse records that did not run one task list, naming the first that differs and where."""
-    tasks = [_task_key(e) for e in docs[0]["episodes"]]
     for doc, name in zip(docs[1:], names[1:]):
-        other = [_task_key(e) for e in doc["episodes"]]
-        if other != tasks:
-            i = next((k for k, (a, b) in enumerate(zip(tasks, other)) if a != b), min(len(tasks), len(other)))
-            raise ValueError(f"{name}: its task list differs from {names[0]}'s at episode {i}; expected the same list")
+        compare_runs.check_same_tasks(docs[0], doc, f"{name}: its task list differs from {names[0]}'s")
 
 
 def mean_over_seeds(docs: list[dict[str, Any]], names: list[str], bin_width: float) -> list[dict[str, Any]]:
