@@ -15,6 +15,7 @@ import functools
 import numpy as np
 import pytest
 import torch as th
+from conftest import TORCH_THREADS
 from cue_env import CueEnv, cue_accuracy
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -81,7 +82,7 @@ class CueAccuracyStop(BaseCallback):
 
 @pytest.mark.parametrize("config", list(CONFIGS))
 def test_cue_env_is_learned_in_100_updates(config):
-    th.set_num_threads(2)
+    th.set_num_threads(min(2, TORCH_THREADS))
     env = make_vec_env(lambda: CueEnv(size=28), n_envs=6, seed=0)
     model = make(env, CONFIGS[config], pretrained=False)
     stop = CueAccuracyStop(check_every=10)
@@ -100,7 +101,7 @@ def synthhouse_env():
 
 @pytest.mark.parametrize("config", list(CONFIGS))
 def test_fixed_synthhouse_samples_are_fitted_in_500_updates(config, synthhouse_env):
-    th.set_num_threads(2)
+    th.set_num_threads(min(2, TORCH_THREADS))
     model = make(synthhouse_env, CONFIGS[config])
     samples = collect_labelled_samples(model, n_rollouts=5)
     assert len(samples.actions) == 300
