@@ -1,7 +1,8 @@
 # The SynthHouse default on 32 houses (benchmarks/ab/default_houses8.yml) with 2 replay steps per update instead of
 # 4. The replay takes about three quarters of a default run's training time (docs/PERFORMANCE.md), so half the steps
-# would train the 250k steps in roughly 40% less time. Asks what the halved replay costs in test SR: each transition is
-# replayed about 8.5 times in its stay in the buffer instead of 17. TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S"
+# would train the 250k steps in about 37% less time. Asks what the halved replay costs in test SR: each transition is
+# replayed about 8.5 times in its stay in the buffer instead of 17. Over seeds 0-3: -1.5 / +0.3 SR, a tie
+# (docs/RESULTS.md, "Half the replay"). TRAIN_HOUSES=8 bash benchmarks/ab/seeds.sh "S"
 #   ours8r2=benchmarks/ab/default_houses8_replay2.yml (against ours8r_sS, default_houses8.yml on f pretrained the same way)
 InfoNav/SynthHouse-v0:
   # As default_houses8.yml (the CPU default on 32 houses), except: replay_steps 2.
