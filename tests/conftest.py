@@ -8,10 +8,10 @@ import torch as th
 # Under pytest-xdist each worker gets its share of the cores: threads beyond them spin against each other's
 # (one test ran 10x slower with 2 workers of 2 threads on 2 cores). Subprocesses the tests start inherit it.
 WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
-TORCH_THREADS = max(1, (os.cpu_count() or 1) // WORKERS) if WORKERS > 1 else th.get_num_threads()
 if WORKERS > 1:
-    os.environ["OMP_NUM_THREADS"] = str(TORCH_THREADS)
-    th.set_num_threads(TORCH_THREADS)
+    os.environ["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // WORKERS))
+    th.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
+TORCH_THREADS = th.get_num_threads()
 
 
 @pytest.fixture
