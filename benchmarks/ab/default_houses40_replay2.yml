@@ -1,7 +1,7 @@
 # The SynthHouse default (benchmarks/ab/default_houses40.yml, zoo_configs/infonav_a2c.yml's section: 160 training
 # houses) with 2 replay steps per update instead of 4. On 32 houses half the replay tied over seeds 0-3 (-1.5 / +0.3
-# SR; docs/RESULTS.md, "Half the replay") and cut the run's time to 0.66x; this asks the same of the default. Seeds 10
-# and 11: +3.0 / +1.0 SR over houses40_s10 and _s11, best validation SR +6.2 (docs/RESULTS.md, the 160-house bullet).
+# SR; docs/RESULTS.md, "Half the replay") and cut the run's time to 0.66x; this asks the same of the default. Seeds
+# 10-12: +2.7 / -0.3 SR over houses40_s10-12, a tie, at 0.62x the time (docs/RESULTS.md, the 160-house bullet).
 #   bash benchmarks/ab/seeds.sh "S" r2h40=benchmarks/ab/default_houses40_replay2.yml (against houses40_sS)
 InfoNav/SynthHouse-v0:
   # The CPU default; what it changes from the paper's configuration and why (each measured, see docs/RESULTS.md):
